@@ -1,0 +1,73 @@
+# wbosc: C++17 core library (robot side), its CMake package, and the Python extension.
+cmake_minimum_required(VERSION 3.22)
+project(wbosc VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+# Never -march=native: the Pinocchio/Eigen wheels are built for the generic ABI.
+
+option(WBOSC_BUILD_PYTHON "Build the nanobind Python extension" ON)
+
+# Pinocchio, Eigen and urdfdom come from the pin / cmeel-eigen / cmeel-urdfdom-headers wheels,
+# which install a CMake prefix at <site-packages>/cmeel.prefix.
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+if(NOT WBOSC_CMEEL_PREFIX)
+  execute_process(
+    COMMAND "${Python_EXECUTABLE}" -c
+      "import sys, pathlib; print(next(str(p / 'cmeel.prefix') for p in map(pathlib.Path, sys.path) if (p / 'cmeel.prefix' / 'lib' / 'cmake' / 'pinocchio').is_dir()))"
+    OUTPUT_VARIABLE WBOSC_CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _cmeel_rc)
+  if(NOT _cmeel_rc EQUAL 0)
+    message(FATAL_ERROR "wbosc: no cmeel.prefix with Pinocchio found on the Python path; pip install pin cmeel-eigen cmeel-urdfdom-headers")
+  endif()
+endif()
+message(STATUS "wbosc: using cmeel prefix ${WBOSC_CMEEL_PREFIX}")
+list(PREPEND CMAKE_PREFIX_PATH "${WBOSC_CMEEL_PREFIX}")
+find_package(Eigen3 REQUIRED CONFIG)
+find_package(pinocchio REQUIRED CONFIG)
+
+# Inside a wheel everything installs under <site-packages>/wbosc; a plain CMake install uses the prefix.
+if(SKBUILD)
+  set(WBOSC_PKG_DIR wbosc)
+else()
+  set(WBOSC_PKG_DIR .)
+endif()
+
+# ---------------------------------------------------------------- the C++ library (robot side)
+add_library(wbosc SHARED
+  cpp/src/model/robot_model.cpp
+)
+add_library(wbosc::wbosc ALIAS wbosc)
+target_include_directories(wbosc PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+  $<INSTALL_INTERFACE:${WBOSC_PKG_DIR}/include>)
+target_link_libraries(wbosc PUBLIC Eigen3::Eigen PRIVATE pinocchio::pinocchio_default pinocchio::pinocchio_parsers)
+target_compile_options(wbosc PRIVATE -Wall -Wextra)
+target_compile_definitions(wbosc PUBLIC WBOSC_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+# Installed inside the Python package: <site-packages>/wbosc/lib; Pinocchio is <site-packages>/cmeel.prefix/lib.
+set_target_properties(wbosc PROPERTIES INSTALL_RPATH "$ORIGIN;$ORIGIN/../../cmeel.prefix/lib" BUILD_RPATH "${WBOSC_CMEEL_PREFIX}/lib")
+
+include(CMakePackageConfigHelpers)
+install(TARGETS wbosc EXPORT wboscTargets LIBRARY DESTINATION ${WBOSC_PKG_DIR}/lib)
+install(DIRECTORY cpp/include/wbosc DESTINATION ${WBOSC_PKG_DIR}/include)
+install(EXPORT wboscTargets NAMESPACE wbosc:: DESTINATION ${WBOSC_PKG_DIR}/lib/cmake/wbosc)
+configure_package_config_file(cmake/wboscConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/wboscConfig.cmake
+  INSTALL_DESTINATION ${WBOSC_PKG_DIR}/lib/cmake/wbosc)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/wboscConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/wboscConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/wboscConfigVersion.cmake
+  DESTINATION ${WBOSC_PKG_DIR}/lib/cmake/wbosc)
+install(DIRECTORY models/hume DESTINATION ${WBOSC_PKG_DIR}/models FILES_MATCHING PATTERN "*.urdf" PATTERN "*.xml" PATTERN "*.json")
+
+# ---------------------------------------------------------------- Python extension
+if(WBOSC_BUILD_PYTHON)
+  execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+    OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
+  find_package(nanobind CONFIG REQUIRED)
+  nanobind_add_module(_core NB_STATIC cpp/bindings/module.cpp)
+  target_link_libraries(_core PRIVATE wbosc)
+  set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib;$ORIGIN/../cmeel.prefix/lib")
+  install(TARGETS _core LIBRARY DESTINATION ${WBOSC_PKG_DIR})
+endif()

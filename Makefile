@@ -1,0 +1,49 @@
+# Quick start: `make demo` and `make test` do all set-up themselves (virtual environment in .venv).
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+BIN := $(VENV)/bin
+# Pinocchio translation units take ~2.5 GB each: never more than 2 compile jobs.
+export CMAKE_BUILD_PARALLEL_LEVEL := 2
+SOURCES := $(shell find cpp python models cmake -type f -not -path '*/__pycache__/*' 2>/dev/null) CMakeLists.txt pyproject.toml
+
+.PHONY: install demo test test-python test-cpp bench clean
+
+# Build and runtime requirements, read from pyproject.toml (one list, no copies).
+$(VENV)/.deps-stamp: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q cmake ninja $$($(PY) -c "import tomllib; d = tomllib.load(open('pyproject.toml', 'rb')); \
+		print(' '.join(repr(r) for r in d['build-system']['requires'] + d['project']['dependencies'] \
+		+ d['project']['optional-dependencies']['test']))" | tr -d "'")
+	touch $@
+
+# --no-build-isolation: build against exactly the Pinocchio the package will run with.
+$(VENV)/.install-stamp: $(VENV)/.deps-stamp $(SOURCES)
+	$(PIP) install -q --no-build-isolation --no-deps .
+	touch $@
+
+install: $(VENV)/.install-stamp
+
+demo: install
+	$(BIN)/wbosc run drop --out runs/demo
+
+test: test-python test-cpp
+
+test-python: install
+	$(PY) -m pytest -q
+
+# The C++ tests build against the *installed* package through find_package(wbosc).
+test-cpp: install
+	$(BIN)/cmake -S cpp/tests -B build/cpp-tests -G Ninja -DCMAKE_BUILD_TYPE=Release \
+		-DCMAKE_PREFIX_PATH="$$($(PY) -c 'import wbosc; print(wbosc.cmake_prefix())')"
+	$(BIN)/cmake --build build/cpp-tests
+	$(BIN)/ctest --test-dir build/cpp-tests --output-on-failure
+
+bench: install
+	mkdir -p runs/bench
+	$(BIN)/wbosc bench --json runs/bench/bench.json
+
+clean:
+	rm -rf build runs $(VENV)

@@ -1,0 +1,109 @@
+// RobotModel: the floating-base rigid-body model of any robot described by a URDF.
+//
+// Built once from a URDF (the root link becomes a free-flyer base), it computes on every
+// update(q, v), with all memory allocated at construction:
+//   A   mass matrix (nv x nv, reflected rotor inertia added on the actuated diagonal as armature)
+//   A⁻¹ its inverse, from Pinocchio's sparse (tree-structured) Cholesky factorisation
+//   b   Coriolis/centrifugal vector, g gravity vector (A q̈ + b + g = Uᵀτ + Jᵀf, paper eq. 28)
+//   the CoM position, velocity, Jacobian and J̇q̇
+//   for each tracked frame: position, rotation, 6 x nv Jacobian and 6-vector J̇q̇.
+//
+// Conventions (Pinocchio's): q = [base position (world), base quaternion (x, y, z, w), joints],
+// v = [base linear velocity (base frame), base angular velocity (base frame), joint rates].
+// Frame Jacobians are expressed in the world-aligned frame at the frame origin: rows 0-2 give
+// the origin's linear velocity in world coordinates, rows 3-5 the angular velocity in world
+// coordinates. J̇q̇ is the matching classical acceleration at q̈ = 0 (so that a = J q̈ + J̇q̇).
+//
+// Nothing here knows Hume. Pinocchio is an implementation detail (pimpl): this header needs Eigen only.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "wbosc/status.hpp"
+
+namespace wbosc {
+
+using Matrix6Xd = Eigen::Matrix<double, 6, Eigen::Dynamic>;
+using Matrix3Xd = Eigen::Matrix<double, 3, Eigen::Dynamic>;
+using Vector6d = Eigen::Matrix<double, 6, 1>;
+
+struct RobotModelOptions {
+  // Frames (URDF link names) whose placement, Jacobian and J̇q̇ every update computes.
+  std::vector<std::string> tracked_frames;
+  // Reflected rotor inertia of each actuated joint (kg·m²), in joint order; empty = none.
+  Eigen::VectorXd armature;
+};
+
+class RobotModel {
+ public:
+  // Throws std::invalid_argument with a message naming the problem (missing file, malformed
+  // URDF, unknown frame, wrong armature size). Construction is the only place that throws.
+  explicit RobotModel(const std::string& urdf_path, const RobotModelOptions& options = {});
+  ~RobotModel();
+  RobotModel(RobotModel&&) noexcept;
+  RobotModel& operator=(RobotModel&&) noexcept;
+  RobotModel(const RobotModel&) = delete;
+  RobotModel& operator=(const RobotModel&) = delete;
+
+  // ---- structure
+  const std::string& name() const;
+  int nq() const;
+  int nv() const;
+  int numActuated() const;  // nv - 6
+  double totalMass() const;
+  const std::vector<std::string>& actuatedJointNames() const;
+  Eigen::VectorXd jointLowerLimits() const;
+  Eigen::VectorXd jointUpperLimits() const;
+  Eigen::VectorXd jointEffortLimits() const;
+  const Eigen::VectorXd& armature() const;
+  std::vector<std::string> allFrameNames() const;
+  const std::vector<std::string>& trackedFrames() const;
+  // Index into the tracked frames; throws std::invalid_argument for an untracked name.
+  int trackedFrameIndex(const std::string& frame) const;
+  // Neutral configuration: base at the origin with identity orientation, joints at zero.
+  Eigen::VectorXd neutralConfiguration() const;
+
+  // ---- per tick: real-time safe (no allocation, no exceptions, bounded work)
+  // On a non-finite entry, a wrong size or a zero quaternion, returns an error status and leaves
+  // the previous results untouched. A non-unit quaternion is normalised.
+  Status update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v) noexcept;
+  // Index of the offending entry of the last failed update (-1 if none).
+  int lastErrorIndex() const;
+  bool updated() const;
+
+  // The parts of update(), in the order update() runs them; public for benchmarks and for
+  // callers that need only some of them (each assumes the previous ones ran on this state).
+  Status setState(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v) noexcept;
+  void computeKinematics() noexcept;       // forward kinematics (2nd order, q̈ = 0), CoM, Jacobians, frames
+  void computeMassMatrix() noexcept;       // CRBA + armature, symmetrised
+  void computeNonlinearEffects() noexcept; // b (RNEA) and g (from the CoM Jacobian)
+  void computeInverse() noexcept;          // sparse Cholesky of A and A⁻¹
+
+  // ---- results of the last successful update
+  const Eigen::VectorXd& q() const;
+  const Eigen::VectorXd& v() const;
+  const Eigen::MatrixXd& massMatrix() const;
+  const Eigen::MatrixXd& massMatrixInverse() const;
+  const Eigen::VectorXd& coriolis() const;
+  const Eigen::VectorXd& gravity() const;
+  const Eigen::Vector3d& comPosition() const;
+  const Eigen::Vector3d& comVelocity() const;
+  const Matrix3Xd& comJacobian() const;
+  const Eigen::Vector3d& comJdotQdot() const;
+  const Eigen::Vector3d& framePosition(int tracked_index) const;
+  const Eigen::Matrix3d& frameRotation(int tracked_index) const;
+  const Matrix6Xd& frameJacobian(int tracked_index) const;
+  const Vector6d& frameJdotQdot(int tracked_index) const;
+  // Base (root link) orientation as a rotation matrix, world from base.
+  const Eigen::Matrix3d& baseRotation() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace wbosc

@@ -1,0 +1,266 @@
+// RobotModel on Pinocchio. This is the only translation unit of the library that includes
+// Pinocchio headers (each such unit costs about a minute and 2.5 GB to compile).
+#include "wbosc/model/robot_model.hpp"
+
+#include <pinocchio/algorithm/center-of-mass.hpp>
+#include <pinocchio/algorithm/cholesky.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/multibody/data.hpp>
+#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/parsers/urdf.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace wbosc {
+
+namespace pin = pinocchio;
+
+struct RobotModel::Impl {
+  pin::Model model;
+  pin::Data data;
+  std::vector<std::string> actuated_names;
+  std::vector<std::string> tracked_names;
+  std::vector<pin::FrameIndex> tracked_ids;
+  pin::FrameIndex base_frame = 0;
+  double total_mass = 0.0;
+  Eigen::VectorXd armature;
+
+  // state and results (sized at construction)
+  Eigen::VectorXd q, v, a_zero;
+  Eigen::MatrixXd A, Ainv;
+  Eigen::VectorXd b, g;
+  Eigen::Vector3d com, vcom, acom;
+  Matrix3Xd Jcom;
+  std::vector<Eigen::Vector3d> frame_pos;
+  std::vector<Eigen::Matrix3d> frame_rot;
+  std::vector<Matrix6Xd> frame_J;
+  std::vector<Vector6d> frame_Jdqd;
+  Eigen::Matrix3d base_rot = Eigen::Matrix3d::Identity();
+  int last_error_index = -1;
+  bool updated = false;
+};
+
+namespace {
+
+[[noreturn]] void fail(const std::string& msg) { throw std::invalid_argument(msg); }
+
+}  // namespace
+
+RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& options)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  {
+    std::ifstream f(urdf_path);
+    if (!f.good()) fail("URDF file '" + urdf_path + "' cannot be opened (missing or unreadable)");
+    std::stringstream ss;
+    ss << f.rdbuf();
+    const std::string text = ss.str();
+    if (text.find("<robot") == std::string::npos)
+      fail("URDF file '" + urdf_path + "' is malformed: it has no <robot> element");
+    try {
+      pin::urdf::buildModelFromXML(text, pin::JointModelFreeFlyer(), m.model);
+    } catch (const std::exception& e) {
+      std::string what = e.what();
+      std::replace(what.begin(), what.end(), '\n', ' ');
+      fail("URDF file '" + urdf_path + "' is malformed: " + what);
+    }
+  }
+  if (m.model.nv < 6 || m.model.njoints < 2) fail("URDF file '" + urdf_path + "' has no links");
+  // Every joint after the free-flyer must be one-dof (revolute or prismatic): the actuation
+  // matrix U selects the last nv - 6 velocities.
+  for (pin::JointIndex j = 2; j < static_cast<pin::JointIndex>(m.model.njoints); ++j) {
+    if (m.model.joints[j].nv() != 1 || m.model.joints[j].nq() != 1)
+      fail("URDF file '" + urdf_path + "': joint '" + m.model.names[j] +
+           "' is not a one-dof revolute or prismatic joint (continuous and planar joints are not supported)");
+    m.actuated_names.push_back(m.model.names[j]);
+  }
+  const int na = m.model.nv - 6;
+  if (options.armature.size() != 0) {
+    if (options.armature.size() != na)
+      fail("armature has " + std::to_string(options.armature.size()) + " entries but the model has " +
+           std::to_string(na) + " actuated joints");
+    if (!options.armature.allFinite() || (options.armature.array() < 0.0).any())
+      fail("armature must be finite and non-negative");
+    m.model.armature.tail(na) = options.armature;
+  }
+  m.armature = m.model.armature.tail(na);
+  m.data = pin::Data(m.model);
+  for (const auto& inertia : m.model.inertias) m.total_mass += inertia.mass();
+
+  // The base frame is the root link's body frame.
+  for (pin::FrameIndex i = 0; i < m.model.frames.size(); ++i) {
+    if (m.model.frames[i].parentJoint == 1 && m.model.frames[i].type == pin::BODY) {
+      m.base_frame = i;
+      break;
+    }
+  }
+  for (const auto& name : options.tracked_frames) {
+    if (!m.model.existFrame(name)) {
+      std::string known;
+      for (const auto& f : m.model.frames)
+        if (f.type == pin::BODY || f.type == pin::FIXED_JOINT) known += (known.empty() ? "" : ", ") + f.name;
+      fail("unknown frame '" + name + "' in model '" + m.model.name + "' (known frames: " + known + ")");
+    }
+    m.tracked_names.push_back(name);
+    m.tracked_ids.push_back(m.model.getFrameId(name));
+  }
+
+  const int nq = m.model.nq, nv = m.model.nv;
+  const std::size_t nf = m.tracked_ids.size();
+  m.q = pin::neutral(m.model);
+  m.v = Eigen::VectorXd::Zero(nv);
+  m.a_zero = Eigen::VectorXd::Zero(nv);
+  m.A = Eigen::MatrixXd::Zero(nv, nv);
+  m.Ainv = Eigen::MatrixXd::Zero(nv, nv);
+  m.b = Eigen::VectorXd::Zero(nv);
+  m.g = Eigen::VectorXd::Zero(nv);
+  m.com.setZero();
+  m.vcom.setZero();
+  m.acom.setZero();
+  m.Jcom = Matrix3Xd::Zero(3, nv);
+  m.frame_pos.assign(nf, Eigen::Vector3d::Zero());
+  m.frame_rot.assign(nf, Eigen::Matrix3d::Identity());
+  m.frame_J.assign(nf, Matrix6Xd::Zero(6, nv));
+  m.frame_Jdqd.assign(nf, Vector6d::Zero());
+  (void)nq;
+}
+
+RobotModel::~RobotModel() = default;
+RobotModel::RobotModel(RobotModel&&) noexcept = default;
+RobotModel& RobotModel::operator=(RobotModel&&) noexcept = default;
+
+const std::string& RobotModel::name() const { return impl_->model.name; }
+int RobotModel::nq() const { return impl_->model.nq; }
+int RobotModel::nv() const { return impl_->model.nv; }
+int RobotModel::numActuated() const { return impl_->model.nv - 6; }
+double RobotModel::totalMass() const { return impl_->total_mass; }
+const std::vector<std::string>& RobotModel::actuatedJointNames() const { return impl_->actuated_names; }
+Eigen::VectorXd RobotModel::jointLowerLimits() const { return impl_->model.lowerPositionLimit.tail(numActuated()); }
+Eigen::VectorXd RobotModel::jointUpperLimits() const { return impl_->model.upperPositionLimit.tail(numActuated()); }
+Eigen::VectorXd RobotModel::jointEffortLimits() const { return impl_->model.effortLimit.tail(numActuated()); }
+const Eigen::VectorXd& RobotModel::armature() const { return impl_->armature; }
+const std::vector<std::string>& RobotModel::trackedFrames() const { return impl_->tracked_names; }
+
+std::vector<std::string> RobotModel::allFrameNames() const {
+  std::vector<std::string> out;
+  for (const auto& f : impl_->model.frames)
+    if (f.type == pin::BODY || f.type == pin::FIXED_JOINT) out.push_back(f.name);
+  return out;
+}
+
+int RobotModel::trackedFrameIndex(const std::string& frame) const {
+  const auto& names = impl_->tracked_names;
+  const auto it = std::find(names.begin(), names.end(), frame);
+  if (it == names.end()) {
+    std::string known;
+    for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+    fail("frame '" + frame + "' is not tracked by this model (tracked: " + (known.empty() ? "none" : known) + ")");
+  }
+  return static_cast<int>(it - names.begin());
+}
+
+Eigen::VectorXd RobotModel::neutralConfiguration() const { return pin::neutral(impl_->model); }
+
+Status RobotModel::setState(const Eigen::Ref<const Eigen::VectorXd>& q,
+                            const Eigen::Ref<const Eigen::VectorXd>& v) noexcept {
+  Impl& m = *impl_;
+  m.last_error_index = -1;
+  if (q.size() != m.model.nq) return Status::kWrongSize;
+  if (v.size() != m.model.nv) return Status::kWrongSize;
+  for (Eigen::Index i = 0; i < q.size(); ++i)
+    if (!std::isfinite(q[i])) { m.last_error_index = static_cast<int>(i); return Status::kNonFiniteInput; }
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    if (!std::isfinite(v[i])) { m.last_error_index = static_cast<int>(m.model.nq + i); return Status::kNonFiniteInput; }
+  const double qn = q.segment<4>(3).norm();
+  if (qn < 1e-6) { m.last_error_index = 3; return Status::kBadQuaternion; }
+  m.q = q;
+  m.q.segment<4>(3) /= qn;
+  m.v = v;
+  return Status::kOk;
+}
+
+void RobotModel::computeKinematics() noexcept {
+  Impl& m = *impl_;
+  pin::forwardKinematics(m.model, m.data, m.q, m.v, m.a_zero);
+  pin::centerOfMass(m.model, m.data, pin::ACCELERATION, false);
+  m.com = m.data.com[0];
+  m.vcom = m.data.vcom[0];
+  m.acom = m.data.acom[0];
+  for (std::size_t k = 0; k < m.tracked_ids.size(); ++k) {
+    const pin::SE3& oMf = pin::updateFramePlacement(m.model, m.data, m.tracked_ids[k]);
+    m.frame_pos[k] = oMf.translation();
+    m.frame_rot[k] = oMf.rotation();
+    const pin::Motion acc = pin::getFrameClassicalAcceleration(m.model, m.data, m.tracked_ids[k], pin::LOCAL_WORLD_ALIGNED);
+    m.frame_Jdqd[k].head<3>() = acc.linear();
+    m.frame_Jdqd[k].tail<3>() = acc.angular();
+  }
+  m.base_rot = pin::updateFramePlacement(m.model, m.data, m.base_frame).rotation();
+  // Also fills the joint Jacobians data.J used by the frame Jacobians below.
+  m.Jcom = pin::jacobianCenterOfMass(m.model, m.data, false);
+  for (std::size_t k = 0; k < m.tracked_ids.size(); ++k) {
+    m.frame_J[k].setZero();
+    pin::getFrameJacobian(m.model, m.data, m.tracked_ids[k], pin::LOCAL_WORLD_ALIGNED, m.frame_J[k]);
+  }
+}
+
+void RobotModel::computeMassMatrix() noexcept {
+  Impl& m = *impl_;
+  pin::crba(m.model, m.data, m.q);
+  m.data.M.triangularView<Eigen::StrictlyLower>() = m.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+  m.A = m.data.M;
+}
+
+void RobotModel::computeNonlinearEffects() noexcept {
+  Impl& m = *impl_;
+  // Generalized gravity is the gradient of the potential M_total g z_com: g = Jcomᵀ (−M_total g⃗).
+  // Exact for any tree, and free given the CoM Jacobian from computeKinematics() (one RNEA saved).
+  m.g.noalias() = m.Jcom.transpose() * (-m.total_mass * m.model.gravity.linear());
+  pin::nonLinearEffects(m.model, m.data, m.q, m.v);
+  m.b = m.data.nle - m.g;
+}
+
+void RobotModel::computeInverse() noexcept {
+  Impl& m = *impl_;
+  pin::cholesky::decompose(m.model, m.data);
+  pin::cholesky::computeMinv(m.model, m.data, m.Ainv);
+}
+
+Status RobotModel::update(const Eigen::Ref<const Eigen::VectorXd>& q,
+                          const Eigen::Ref<const Eigen::VectorXd>& v) noexcept {
+  const Status s = setState(q, v);
+  if (s != Status::kOk) return s;
+  computeKinematics();
+  computeMassMatrix();
+  computeNonlinearEffects();
+  computeInverse();
+  impl_->updated = true;
+  return Status::kOk;
+}
+
+int RobotModel::lastErrorIndex() const { return impl_->last_error_index; }
+bool RobotModel::updated() const { return impl_->updated; }
+const Eigen::VectorXd& RobotModel::q() const { return impl_->q; }
+const Eigen::VectorXd& RobotModel::v() const { return impl_->v; }
+const Eigen::MatrixXd& RobotModel::massMatrix() const { return impl_->A; }
+const Eigen::MatrixXd& RobotModel::massMatrixInverse() const { return impl_->Ainv; }
+const Eigen::VectorXd& RobotModel::coriolis() const { return impl_->b; }
+const Eigen::VectorXd& RobotModel::gravity() const { return impl_->g; }
+const Eigen::Vector3d& RobotModel::comPosition() const { return impl_->com; }
+const Eigen::Vector3d& RobotModel::comVelocity() const { return impl_->vcom; }
+const Matrix3Xd& RobotModel::comJacobian() const { return impl_->Jcom; }
+const Eigen::Vector3d& RobotModel::comJdotQdot() const { return impl_->acom; }
+const Eigen::Vector3d& RobotModel::framePosition(int k) const { return impl_->frame_pos[static_cast<std::size_t>(k)]; }
+const Eigen::Matrix3d& RobotModel::frameRotation(int k) const { return impl_->frame_rot[static_cast<std::size_t>(k)]; }
+const Matrix6Xd& RobotModel::frameJacobian(int k) const { return impl_->frame_J[static_cast<std::size_t>(k)]; }
+const Vector6d& RobotModel::frameJdotQdot(int k) const { return impl_->frame_Jdqd[static_cast<std::size_t>(k)]; }
+const Eigen::Matrix3d& RobotModel::baseRotation() const { return impl_->base_rot; }
+
+}  // namespace wbosc

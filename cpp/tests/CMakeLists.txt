@@ -1,0 +1,15 @@
+# C++ tests, built against the installed wbosc package (find_package), as a robot-side user would.
+cmake_minimum_required(VERSION 3.22)
+project(wbosc_cpp_tests LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+find_package(wbosc REQUIRED CONFIG)
+enable_testing()
+
+set(WBOSC_MODELS_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../../models")
+foreach(t test_robot_model test_no_allocation)
+  add_executable(${t} ${t}.cpp)
+  target_link_libraries(${t} PRIVATE wbosc::wbosc)
+  target_compile_definitions(${t} PRIVATE WBOSC_MODELS_DIR="${WBOSC_MODELS_DIR}")
+  add_test(NAME ${t} COMMAND ${t})
+endforeach()

@@ -1,0 +1,70 @@
+"""Benchmarks (``wbosc bench``, ``make bench``): medians and tails, never asserted in tests.
+
+Each record: {"name", "median_us", "p95_us", "max_us", "build_type", "samples", "source"}, with
+"source" telling whether the loop ran in C++ or through the Python binding.
+"""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from . import _core
+from .models import hume
+
+
+def _record(name: str, samples_us, source: str) -> dict:
+    s = np.asarray(samples_us, dtype=float)
+    return {
+        "name": name,
+        "median_us": float(np.median(s)),
+        "p95_us": float(np.percentile(s, 95)),
+        "max_us": float(s.max()),
+        "build_type": _core.build_type,
+        "samples": int(s.size),
+        "source": source,
+    }
+
+
+def _hume_state(model, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    q = model.neutral_configuration()
+    q[2] = 0.9
+    q[7:] = hume().metadata["crouched_pose"]
+    v = rng.normal(0.0, 0.5, model.nv)
+    return q, v
+
+
+def bench_model(samples: int) -> list[dict]:
+    info = hume()
+    model = info.robot_model()
+    q, v = _hume_state(model)
+    records = [_record(name, s, "c++") for name, s in sorted(_core.bench_model(model, q, v, samples).items())]
+    py = []
+    for _ in range(max(10, samples // 10)):
+        model.update(q, v)
+    for _ in range(samples):
+        t0 = time.perf_counter_ns()
+        model.update(q, v)
+        py.append((time.perf_counter_ns() - t0) * 1e-3)
+    records.append(_record("model.update.python", py, "python"))
+    return records
+
+
+def run(samples: int = 5000) -> list[dict]:
+    return bench_model(samples)
+
+
+def format_table(records: list[dict]) -> str:
+    lines = [f"{'name':34s} {'median_us':>10s} {'p95_us':>10s} {'max_us':>10s}  build    source"]
+    for r in records:
+        lines.append(f"{r['name']:34s} {r['median_us']:10.3f} {r['p95_us']:10.3f} {r['max_us']:10.1f}  "
+                     f"{r['build_type']:8s} {r['source']}")
+    return "\n".join(lines)
+
+
+def write_json(records: list[dict], path: str) -> None:
+    with open(path, "w") as f:
+        json.dump(records, f, indent=2)
+        f.write("\n")

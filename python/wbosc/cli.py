@@ -1,0 +1,85 @@
+"""The ``wbosc`` command line. Bad input exits with code 2 and one line on stderr."""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+from .errors import InputError
+
+
+def _cmd_info(args) -> int:
+    from .info import model_summary
+    from .models import load_model
+
+    print(model_summary(load_model(args.model)))
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from .experiments import EXPERIMENTS
+
+    if args.experiment not in EXPERIMENTS:
+        raise InputError(f"unknown experiment '{args.experiment}' (known: {', '.join(sorted(EXPERIMENTS))})")
+    out = pathlib.Path(args.out) if args.out else pathlib.Path("runs") / args.experiment
+    metrics = EXPERIMENTS[args.experiment].run(out=out, seed=args.seed, duration=args.duration,
+                                               video=not args.no_video, quiet=args.quiet)
+    if not args.quiet:
+        print(json.dumps(metrics, indent=2))
+    print(f"run folder: {out.resolve()}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from . import bench
+
+    if args.samples < 10:
+        raise InputError(f"--samples must be at least 10, got {args.samples}")
+    records = bench.run(samples=args.samples)
+    print(bench.format_table(records))
+    if args.json:
+        bench.write_json(records, args.json)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="wbosc", description="Whole-body operational space control for point-foot "
+                                "SEA bipeds (Kim et al., IEEE T-RO 2016) and a simulation of the robot Hume.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    pi = sub.add_parser("info", help="print a model's DoFs, joints, frames, mass and CoM")
+    pi.add_argument("model", nargs="?", default="hume", help="shipped model name (hume) or a URDF path")
+    pi.set_defaults(func=_cmd_info)
+
+    pr = sub.add_parser("run", help="run an experiment and write its run folder")
+    pr.add_argument("experiment", help="experiment name (drop)")
+    pr.add_argument("--seed", type=int, default=0)
+    pr.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    pr.add_argument("--out", default=None, help="run folder (default runs/EXPERIMENT)")
+    pr.add_argument("--no-video", action="store_true", help="skip the video")
+    pr.add_argument("--quiet", action="store_true", help="print only the run folder")
+    pr.set_defaults(func=_cmd_run)
+
+    pb = sub.add_parser("bench", help="benchmark the model update and (later) the controller tick")
+    pb.add_argument("--json", default=None, help="also write the records to this JSON file")
+    pb.add_argument("--samples", type=int, default=5000)
+    pb.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (InputError, FileNotFoundError) as e:
+        print(f"wbosc: error: {e}", file=sys.stderr)
+        return 2
+    except ValueError as e:  # from the C++ core: bad model file, unknown frame, non-finite state
+        print(f"wbosc: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,6 @@
+"""Experiments: one module per experiment (config -> run -> log -> metrics -> plots)."""
+from __future__ import annotations
+
+from . import drop
+
+EXPERIMENTS = {"drop": drop}

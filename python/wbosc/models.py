@@ -1,0 +1,66 @@
+"""Robot model files shipped with the package, and loading a RobotModel from them."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from ._core import RobotModel
+from .errors import InputError
+
+MODELS_DIR = pathlib.Path(__file__).resolve().parent / "models"
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelInfo:
+    """Where a robot's files are, and what the URDF cannot carry (see models/hume/generate.py)."""
+
+    name: str
+    urdf: pathlib.Path
+    mjcf: pathlib.Path | None
+    metadata: dict
+
+    @property
+    def armature(self) -> np.ndarray:
+        return np.asarray(self.metadata.get("armature", []), dtype=float)
+
+    @property
+    def foot_frames(self) -> dict:
+        return dict(self.metadata.get("foot_frames", {}))
+
+    def tracked_frames(self) -> list[str]:
+        """What the controller needs every tick: the feet, the base and the IMU."""
+        frames = list(self.foot_frames.values())
+        for key in ("base_frame", "imu_frame"):
+            if key in self.metadata:
+                frames.append(self.metadata[key])
+        return frames
+
+    def robot_model(self, tracked_frames: list[str] | None = None, with_armature: bool = True) -> RobotModel:
+        frames = self.tracked_frames() if tracked_frames is None else tracked_frames
+        arm = self.armature if (with_armature and self.armature.size) else None
+        return RobotModel(str(self.urdf), frames, arm)
+
+
+def hume() -> ModelInfo:
+    d = MODELS_DIR / "hume"
+    return ModelInfo("hume", d / "hume.urdf", d / "hume.xml", json.loads((d / "hume.json").read_text()))
+
+
+def load_model(spec: str | None = None) -> ModelInfo:
+    """A shipped model by name (``hume``) or any URDF file by path."""
+    if spec is None or spec == "hume":
+        return hume()
+    path = pathlib.Path(spec)
+    if not path.exists():
+        raise InputError(f"model '{spec}' is neither a shipped model (hume) nor an existing file")
+    if path.suffix.lower() != ".urdf":
+        raise InputError(f"model file '{spec}' is not a URDF (expected a .urdf file)")
+    try:
+        ET.parse(path)
+    except ET.ParseError as e:
+        raise InputError(f"URDF file '{spec}' is malformed XML: {e}") from None
+    return ModelInfo(path.stem, path, None, {})

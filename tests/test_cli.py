@@ -1,0 +1,30 @@
+import json
+import subprocess
+import sys
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "wbosc.cli", *args], capture_output=True, text=True)
+
+
+def test_help():
+    r = run_cli("--help")
+    assert r.returncode == 0 and "info" in r.stdout and "bench" in r.stdout and "run" in r.stdout
+
+
+def test_info_hume():
+    r = run_cli("info")
+    assert r.returncode == 0
+    assert "nq=13 nv=12" in r.stdout and "23.3522 kg" in r.stdout and "lfoot" in r.stdout
+
+
+def test_bench_json(tmp_path):
+    path = tmp_path / "b.json"
+    r = run_cli("bench", "--samples", "50", "--json", str(path))
+    assert r.returncode == 0, r.stderr
+    records = json.loads(path.read_text())
+    names = {rec["name"] for rec in records}
+    assert {"model.update", "model.update.python", "model.update.mass_matrix"} <= names
+    for rec in records:
+        assert set(rec) >= {"name", "median_us", "p95_us", "max_us", "build_type"}
+        assert 0 < rec["median_us"] <= rec["p95_us"] <= rec["max_us"]
