@@ -39,6 +39,9 @@ endif()
 # ---------------------------------------------------------------- the C++ library (robot side)
 add_library(wbosc SHARED
   cpp/src/model/robot_model.cpp
+  cpp/src/control/contact_set.cpp
+  cpp/src/control/task.cpp
+  cpp/src/control/wbosc_controller.cpp
 )
 add_library(wbosc::wbosc ALIAS wbosc)
 target_include_directories(wbosc PUBLIC

@@ -6,6 +6,7 @@
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
+#include <nanobind/stl/pair.h>
 
 #include <algorithm>
 #include <chrono>
@@ -14,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/conventions.hpp"
 #include "wbosc/model/robot_model.hpp"
 #include "wbosc/status.hpp"
@@ -72,6 +74,40 @@ std::map<std::string, std::vector<double>> benchModel(wbosc::RobotModel& m, cons
   out["model.update.nonlinear_effects"] = timeSamples([&] { m.computeNonlinearEffects(); }, n);
   out["model.update.inverse"] = timeSamples([&] { m.computeInverse(); }, n);
   return out;
+}
+
+
+// Setters of fixed-size controller vectors: a wrong size would silently resize (and allocate on
+// the next tick), so it is an error naming the field.
+void assignSized(Eigen::VectorXd& dst, const Eigen::VectorXd& src, const char* what) {
+  if (src.size() != dst.size())
+    throw nb::value_error((std::string(what) + " must have " + std::to_string(dst.size()) + " entries, got " +
+                           std::to_string(src.size())).c_str());
+  dst = src;
+}
+
+wbosc::TaskType taskTypeFromString(const std::string& s) {
+  if (s == "com") return wbosc::TaskType::kCom;
+  if (s == "orientation") return wbosc::TaskType::kOrientation;
+  if (s == "frame_position") return wbosc::TaskType::kFramePosition;
+  if (s == "joint_position") return wbosc::TaskType::kJointPosition;
+  throw nb::value_error(("unknown task type '" + s + "' (com, orientation, frame_position, joint_position)").c_str());
+}
+
+wbosc::InternalForceMode modeFromString(const std::string& s) {
+  if (s == "off") return wbosc::InternalForceMode::kOff;
+  if (s == "user") return wbosc::InternalForceMode::kUserReference;
+  if (s == "statics") return wbosc::InternalForceMode::kStatics;
+  throw nb::value_error(("unknown internal force mode '" + s + "' (off, user, statics)").c_str());
+}
+
+const char* modeToString(wbosc::InternalForceMode m) {
+  switch (m) {
+    case wbosc::InternalForceMode::kOff: return "off";
+    case wbosc::InternalForceMode::kUserReference: return "user";
+    case wbosc::InternalForceMode::kStatics: return "statics";
+  }
+  return "?";
 }
 
 }  // namespace
@@ -157,6 +193,168 @@ NB_MODULE(_core, mod) {
       .def("frame_jdot_qdot", [](const RobotModel& m, const std::string& f) {
         return Eigen::VectorXd(updatedModel(m).frameJdotQdot(frameIndex(m, f)));
       });
+
+
+  // ------------------------------------------------------------------ control
+  using wbosc::ContactSpec;
+  nb::class_<ContactSpec>(mod, "ContactSpec", "A point contact on a tracked frame.")
+      .def(
+          "__init__",
+          [](ContactSpec* self, const std::string& frame, const Eigen::Vector3d& normal, double friction) {
+            new (self) ContactSpec{frame, normal, friction};
+          },
+          "frame"_a, "normal"_a = Eigen::Vector3d(0, 0, 1), "friction"_a = 0.8)
+      .def_rw("frame", &ContactSpec::frame)
+      .def_rw("normal", &ContactSpec::normal)
+      .def_rw("friction", &ContactSpec::friction);
+
+  using wbosc::TaskSpec;
+  nb::class_<TaskSpec>(mod, "TaskSpec", "An operational task: type com | orientation | frame_position | joint_position.")
+      .def(
+          "__init__",
+          [](TaskSpec* self, const std::string& name, const std::string& type, const std::vector<int>& axes,
+             const std::string& frame, int priority) {
+            new (self) TaskSpec{name, taskTypeFromString(type), frame, axes, priority};
+          },
+          "name"_a, "type"_a, "axes"_a, "frame"_a = "", "priority"_a = 0)
+      .def_rw("name", &TaskSpec::name)
+      .def_rw("frame", &TaskSpec::frame)
+      .def_rw("axes", &TaskSpec::axes)
+      .def_rw("priority", &TaskSpec::priority);
+
+  using wbosc::Task;
+#define WBOSC_TASK_VEC(field)                                                                  \
+  .def_prop_rw(                                                                                \
+      #field, [](const Task& t) { return Eigen::VectorXd(t.field); },                          \
+      [](Task& t, const Eigen::VectorXd& v) { assignSized(t.field, v, "task." #field); })
+  nb::class_<Task>(mod, "Task", "A task of a WboscController: references, gains, and computed quantities.")
+      .def_prop_ro("name", &Task::name)
+      .def_prop_ro("dim", &Task::dim)
+      WBOSC_TASK_VEC(desired_position) WBOSC_TASK_VEC(desired_velocity) WBOSC_TASK_VEC(desired_acceleration)
+      WBOSC_TASK_VEC(kp) WBOSC_TASK_VEC(ki) WBOSC_TASK_VEC(kd) WBOSC_TASK_VEC(feedforward_force)
+      WBOSC_TASK_VEC(integral_limit) WBOSC_TASK_VEC(integral)
+      .def_prop_rw(
+          "desired_rotation", [](const Task& t) { return Eigen::Matrix3d(t.desired_rotation); },
+          [](Task& t, const Eigen::Matrix3d& R) { t.desired_rotation = R; })
+      .def_prop_ro("jacobian", [](const Task& t) { return Eigen::MatrixXd(t.jacobian); })
+      .def_prop_ro("jdot_qdot", [](const Task& t) { return Eigen::VectorXd(t.jdot_qdot); })
+      .def_prop_ro("position", [](const Task& t) { return Eigen::VectorXd(t.position); })
+      .def_prop_ro("velocity", [](const Task& t) { return Eigen::VectorXd(t.velocity); })
+      .def_prop_ro("error", [](const Task& t) { return Eigen::VectorXd(t.error); })
+      .def_prop_ro("command", [](const Task& t) { return Eigen::VectorXd(t.command); })
+      .def("reset_integral", &Task::resetIntegral);
+#undef WBOSC_TASK_VEC
+
+  using wbosc::WboscOptions;
+  nb::class_<WboscOptions>(mod, "WboscOptions")
+      .def(nb::init<>())
+      .def_rw("dt", &WboscOptions::dt)
+      .def_rw("task_tolerance", &WboscOptions::task_tolerance)
+      .def_rw("torque_limit", &WboscOptions::torque_limit)
+      .def_rw("hold_ticks", &WboscOptions::hold_ticks);
+
+  using wbosc::WboscController;
+  nb::class_<WboscController>(mod, "WboscController", "Prioritized contact-consistent WBOSC with internal forces.")
+      .def(nb::init<const RobotModel&, std::vector<ContactSpec>, std::vector<TaskSpec>, WboscOptions>(), "model"_a,
+           "contacts"_a, "tasks"_a, "options"_a = WboscOptions())
+      .def_prop_ro("num_tasks", &WboscController::numTasks)
+      .def_prop_ro("num_levels", &WboscController::numLevels)
+      .def_prop_ro("num_internal_forces", &WboscController::numInternalForces)
+      .def(
+          "task", [](WboscController& c, const std::string& name) -> Task& { return c.task(c.taskIndex(name)); },
+          nb::rv_policy::reference_internal, "name"_a)
+      .def_prop_ro("task_names",
+                   [](const WboscController& c) {
+                     std::vector<std::string> out;
+                     for (int i = 0; i < c.numTasks(); ++i) out.push_back(c.task(i).name());
+                     return out;
+                   })
+      .def("compute", &WboscController::compute, "model"_a,
+           "One tick on an updated model; returns a Status (the command is safe on failure).")
+      .def("reset_integrals", &WboscController::resetIntegrals)
+      .def_prop_rw(
+          "internal_force_mode", [](const WboscController& c) { return std::string(modeToString(c.internal_force_mode)); },
+          [](WboscController& c, const std::string& m) {
+            const auto mode = modeFromString(m);
+            if (mode != wbosc::InternalForceMode::kOff && c.numInternalForces() == 0)
+              throw nb::value_error("internal forces need at least two contacts");
+            c.internal_force_mode = mode;
+          })
+      .def_prop_rw(
+          "internal_force_reference", [](const WboscController& c) { return Eigen::VectorXd(c.internal_force_reference); },
+          [](WboscController& c, const Eigen::VectorXd& v) {
+            assignSized(c.internal_force_reference, v, "internal_force_reference");
+          })
+      .def_rw("internal_force_gain", &WboscController::internal_force_gain)
+      .def_rw("internal_force_feedback", &WboscController::internal_force_feedback)
+      .def_prop_rw(
+          "measured_joint_torque", [](const WboscController& c) { return Eigen::VectorXd(c.measured_joint_torque); },
+          [](WboscController& c, const Eigen::VectorXd& v) {
+            assignSized(c.measured_joint_torque, v, "measured_joint_torque");
+          })
+      .def_prop_rw(
+          "torque_limit", [](WboscController& c) { return Eigen::VectorXd(c.options().torque_limit); },
+          [](WboscController& c, const Eigen::VectorXd& v) {
+            if (v.size() != 0 && v.size() != c.numActuated()) throw nb::value_error("torque_limit: wrong size");
+            if (v.size() != 0 && (v.array() <= 0).any()) throw nb::value_error("torque_limit must be positive");
+            c.options().torque_limit = v;
+          })
+      .def_prop_ro("torque", [](const WboscController& c) { return Eigen::VectorXd(c.torque()); })
+      .def_prop_ro("task_torque", [](const WboscController& c) { return Eigen::VectorXd(c.taskTorque()); })
+      .def_prop_ro("internal_torque", [](const WboscController& c) { return Eigen::VectorXd(c.internalTorque()); })
+      .def_prop_ro("predicted_reaction_forces",
+                   [](const WboscController& c) { return Eigen::VectorXd(c.predictedReactionForces()); })
+      .def_prop_ro("predicted_internal_forces",
+                   [](const WboscController& c) { return Eigen::VectorXd(c.predictedInternalForces()); })
+      .def_prop_ro("measured_internal_forces",
+                   [](const WboscController& c) { return Eigen::VectorXd(c.measuredInternalForces()); })
+      .def_prop_ro("friction_margin", [](const WboscController& c) { return Eigen::VectorXd(c.frictionMargin()); })
+      .def_prop_ro("contact_violations", &WboscController::contactViolations)
+      .def_prop_ro("saturated_joints", &WboscController::saturatedJoints)
+      .def_prop_ro("level_ranks",
+                   [](const WboscController& c) {
+                     std::vector<std::pair<int, int>> out;
+                     for (const auto& l : c.levels()) out.emplace_back(l.dim, l.rank);
+                     return out;
+                   })
+      .def_prop_ro("last_status", &WboscController::lastStatus)
+      .def("transition_force", [](const WboscController& c, int contact) {
+        if (contact < 0 || contact >= c.contacts().numContacts()) throw nb::index_error("contact index out of range");
+        return Eigen::Vector3d(c.transitionForce(contact));
+      }, "contact"_a, "f_dual->single of eq. 2: the contact's reaction force from this controller's last torque.")
+      .def(
+          "inspect",
+          [](const WboscController& c, const RobotModel& model) {
+            const auto& cs = c.contacts();
+            nb::dict d;
+            d["Js"] = Eigen::MatrixXd(cs.supportJacobian());
+            d["Js_dot_qdot"] = Eigen::VectorXd(cs.supportJdotQdot());
+            d["Lambda_s"] = Eigen::MatrixXd(cs.supportInertia());
+            d["Jbar_s"] = Eigen::MatrixXd(cs.supportJacobianBar());
+            d["Ns"] = cs.nullSpaceProjector();
+            d["UNs_bar"] = cs.dynamicallyConsistentInverseUNs();
+            d["Phi"] = Eigen::MatrixXd(cs.actuatedInverseInertia());
+            d["Phi_pinv"] = Eigen::MatrixXd(cs.actuatedInverseInertiaPinv());
+            d["Phi_rank"] = cs.actuatedRank();
+            d["L_star"] = Eigen::MatrixXd(cs.actuationNullProjector());
+            d["W_int"] = Eigen::MatrixXd(c.internalForceMatrix());
+            d["Jbar_int"] = Eigen::MatrixXd(c.internalForceJacobianBar());
+            d["J_int"] = Eigen::MatrixXd(c.internalForceJacobianT().transpose());
+            d["reaction_forces"] = Eigen::VectorXd(c.predictedReactionForces());
+            nb::dict tasks;
+            for (int i = 0; i < c.numTasks(); ++i) {
+              const auto tq = c.taskQuantities(model, i);
+              nb::dict t;
+              t["J_star"] = tq.contact_consistent_jacobian;
+              t["Lambda_star"] = tq.inertia;
+              t["mu_star"] = tq.coriolis_force;
+              t["p_star"] = tq.gravity_force;
+              tasks[c.task(i).name().c_str()] = t;
+            }
+            d["tasks"] = tasks;
+            return d;
+          },
+          "model"_a, "All quantities of the last tick as NumPy arrays (allocates; not for the hot path).");
 
   nb::module_ conv = mod.def_submodule("conventions", "MuJoCo <-> Pinocchio floating-base conventions");
   namespace c = wbosc::conventions;

@@ -1,0 +1,139 @@
+// WboscController: contact-consistent, strictly prioritized whole-body operational space control
+// with internal force control (paper Sec. III-C, IV-B, Appendix A).
+//
+// One controller per contact set (e.g. dual support, left single support, right single
+// support); several controllers share one RobotModel updated once per tick.
+//
+// Per tick (compute()), with the constrained dynamics q̈ = Ψ Uᵀ τ − c (ContactSet):
+//   each task i: ẍ_i = G_i τ + a_i,  G_i = J_i Ψ Uᵀ = J*_i Φ,  a_i = J̇_i q̇ − J_i c
+//   level l (tasks of equal priority stacked), P_0 = I:
+//     G_{l|p} = G_l P_{l−1}                      (J*_{l|p} = G_{l|p} Φ⁺)
+//     Λ*_{l|p} = (G_{l|p} Φ⁺ G_{l|p}ᵀ)⁺          (rank reported)
+//     F_l = Λ*_{l|p} (u_l − a_l − G_l τ_{<l}) + f_l      (= Λ* u + μ* + p* + f, eqs. 1, 37)
+//     τ_l = J*_{l|p}ᵀ F_l ;  P_l = P_{l−1} − Φ⁺ G_{l|p}ᵀ Λ*_{l|p} G_{l|p}
+//   internal forces (k ≥ 2 contacts): with W = W_int, X = J̄*_{i|l} = L* U J̄s Wᵀ,
+//     J*_{i|l}ᵀ = X (Xᵀ X)⁺            (transpose of the left pseudo-inverse of X)
+//     τ_int = J*_{i|l}ᵀ (F_ref − F_int,{t} + μ_i* + p_i* + K_F (F_ref − F_int,act))   (eqs. 3-5, 44)
+//     F_int,{t} = W J̄sᵀ Uᵀ τ_task,  μ_i* + p_i* = W (J̄sᵀ (b + g) − Λs J̇s q̇)
+//     F_int,act = W [J̄sᵀ (Uᵀ τ_sensor − b − g) + Λs J̇s q̇]                          (eq. 6)
+//   τ = τ_task + L*ᵀ τ_int  (eq. 41), then clamped to the torque limits.
+// docs/equations.md lists the corrections of printed equations (eqs. 5, 6 and 43).
+//
+// Real-time contract: sizes fixed at construction; compute() allocates nothing, throws nothing,
+// and on non-finite input or a failed factorisation returns an error status with the safe
+// command: the last good command for up to `hold_ticks` ticks, zero torque after that.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <string>
+#include <vector>
+
+#include "wbosc/control/contact_set.hpp"
+#include "wbosc/control/pseudo_inverse.hpp"
+#include "wbosc/control/task.hpp"
+#include "wbosc/model/robot_model.hpp"
+#include "wbosc/status.hpp"
+
+namespace wbosc {
+
+struct WboscOptions {
+  double dt = 1.0 / 1500.0;          // servo period, for the integral terms
+  double task_tolerance = 1e-9;      // pseudo-inverse threshold of the level inertias (relative)
+  Eigen::VectorXd torque_limit;      // per actuated joint (N·m); empty = none
+  int hold_ticks = 3;                // safe command: hold the last good torque this many ticks
+};
+
+enum class InternalForceMode { kOff, kUserReference, kStatics };
+
+struct LevelReport {
+  int dim = 0;   // rows in the level
+  int rank = 0;  // rank used by its pseudo-inverse
+};
+
+class WboscController {
+ public:
+  WboscController(const RobotModel& model, std::vector<ContactSpec> contacts, std::vector<TaskSpec> tasks,
+                  WboscOptions options = {});
+
+  // ---- configuration
+  int numTasks() const { return static_cast<int>(tasks_.size()); }
+  int numLevels() const { return static_cast<int>(levels_.size()); }
+  int numActuated() const { return na_; }
+  int numInternalForces() const { return n_int_; }
+  Task& task(int i) { return tasks_[static_cast<std::size_t>(i)]; }
+  const Task& task(int i) const { return tasks_[static_cast<std::size_t>(i)]; }
+  int taskIndex(const std::string& name) const;  // throws std::invalid_argument if unknown
+  ContactSet& contacts() { return contacts_; }
+  const ContactSet& contacts() const { return contacts_; }
+  WboscOptions& options() { return options_; }
+
+  // ---- internal forces (size numInternalForces())
+  InternalForceMode internal_force_mode = InternalForceMode::kUserReference;
+  Eigen::VectorXd internal_force_reference;  // F_int,ref (user mode; statics mode writes it)
+  double internal_force_gain = 0.0;          // K_F (dimensionless); 0 = feedforward only
+  bool internal_force_feedback = false;
+  Eigen::VectorXd measured_joint_torque;     // τ_sensor (spring torques), for the feedback
+
+  // ---- per tick
+  Status compute(const RobotModel& model) noexcept;
+  void resetIntegrals();
+
+  // ---- results of the last compute()
+  const Eigen::VectorXd& torque() const { return tau_; }
+  const Eigen::VectorXd& taskTorque() const { return tau_task_; }
+  const Eigen::VectorXd& internalTorque() const { return tau_int_; }
+  const Eigen::VectorXd& predictedReactionForces() const { return reaction_; }  // F_r, eq. 30
+  const Eigen::VectorXd& predictedInternalForces() const { return f_int_predicted_; }
+  const Eigen::VectorXd& measuredInternalForces() const { return f_int_measured_; }
+  const Eigen::MatrixXd& internalForceMatrix() const { return W_; }
+  const Eigen::MatrixXd& internalForceJacobianBar() const { return X_; }       // J̄*_{i|l}
+  const Eigen::MatrixXd& internalForceJacobianT() const { return JintT_; }     // J*_{i|l}ᵀ
+  const Eigen::VectorXd& frictionMargin() const { return margin_; }            // μ f_n − |f_t| per contact
+  unsigned contactViolations() const { return violations_; }                  // bit i: contact i outside its cone
+  unsigned saturatedJoints() const { return saturated_; }                     // bit j: joint j at its limit
+  const std::vector<LevelReport>& levels() const { return level_reports_; }
+  Status lastStatus() const { return last_status_; }
+
+  // Reaction forces of the transitioning contact from this controller's last torque (eq. 2):
+  // f_dual→single = S_dual→single F_r, the 3 rows of contact `contact` (force on the environment,
+  // which is the task force a single-contact controller applies at that foot).
+  Eigen::Vector3d transitionForce(int contact) const { return reaction_.segment<3>(3 * contact); }
+
+  // Inspection (allocates): per task J* = J ŪNs (eq. 35), Λ* = (J* Φ J*ᵀ)⁺, μ*, p* (eq. 37).
+  struct TaskQuantities {
+    Eigen::MatrixXd contact_consistent_jacobian, inertia;
+    Eigen::VectorXd coriolis_force, gravity_force;
+  };
+  TaskQuantities taskQuantities(const RobotModel& model, int task) const;
+
+ private:
+  struct Level {
+    std::vector<int> tasks;
+    int dim = 0;
+    Eigen::MatrixXd G, Gp, GpPhi, lambda_Gp, M;
+    Eigen::VectorXd r, F;
+    SymmetricPseudoInverse lambda;
+  };
+  Status fail(Status s) noexcept;
+  void computeInternalForces(const RobotModel& model) noexcept;
+  void chooseInternalForceByStatics() noexcept;
+
+  ContactSet contacts_;
+  std::vector<Task> tasks_;
+  std::vector<Level> levels_;
+  std::vector<LevelReport> level_reports_;
+  WboscOptions options_;
+  int na_ = 0, nv_ = 0, n_int_ = 0;
+  Eigen::MatrixXd P_, W_, X_, XtX_, JintT_, Mtmp_;
+  Eigen::VectorXd tau_, tau_task_, tau_int_, tau_good_, reaction_, f_int_predicted_, f_int_measured_, margin_;
+  Eigen::VectorXd vtmp_na_, vtmp_rows_, vtmp_int_, internal_bias_, f_perp_, f_candidate_;
+  Eigen::MatrixXd W_pinvT_;  // Wᵀ (W Wᵀ)⁺: internal forces -> reaction forces
+  SymmetricPseudoInverse xtx_pinv_, wwt_pinv_;
+  unsigned violations_ = 0, saturated_ = 0;
+  int bad_ticks_ = 0;
+  bool have_good_ = false;
+  Status last_status_ = Status::kNotUpdated;
+};
+
+}  // namespace wbosc

@@ -1,0 +1,94 @@
+#include "wbosc/control/contact_set.hpp"
+
+#include <stdexcept>
+
+namespace wbosc {
+
+ContactSet::ContactSet(const RobotModel& model, std::vector<ContactSpec> contacts) : specs_(std::move(contacts)) {
+  nv_ = model.nv();
+  na_ = model.numActuated();
+  for (const auto& c : specs_) {
+    frame_index_.push_back(model.trackedFrameIndex(c.frame));  // throws for an untracked frame
+    if (!(c.friction > 0.0) || !std::isfinite(c.friction))
+      throw std::invalid_argument("contact '" + c.frame + "': friction coefficient must be positive");
+    if (!(c.normal.norm() > 0.5) || !c.normal.allFinite())
+      throw std::invalid_argument("contact '" + c.frame + "': normal must be a non-zero finite vector");
+  }
+  for (auto& c : specs_) c.normal.normalize();
+  const int r = rows();
+  Js_ = Eigen::MatrixXd::Zero(r, nv_);
+  AinvJsT_ = Eigen::MatrixXd::Zero(nv_, r);
+  JsAinvJsT_ = Eigen::MatrixXd::Zero(r, r);
+  Jbar_ = Eigen::MatrixXd::Zero(nv_, r);
+  psi_ = Eigen::MatrixXd::Zero(nv_, nv_);
+  phi_ = Eigen::MatrixXd::Zero(na_, na_);
+  Lstar_ = Eigen::MatrixXd::Zero(na_, na_);
+  Jsdqd_ = Eigen::VectorXd::Zero(r);
+  drift_ = Eigen::VectorXd::Zero(nv_);
+  bg_ = Eigen::VectorXd::Zero(nv_);
+  tmp_rows_ = Eigen::VectorXd::Zero(r);
+  tmp_nv_ = Eigen::VectorXd::Zero(nv_);
+  lambda_s_.resize(r);
+  phi_pinv_.resize(na_);
+  positions_.assign(specs_.size(), Eigen::Vector3d::Zero());
+}
+
+Status ContactSet::update(const RobotModel& model) noexcept {
+  if (!model.updated()) return Status::kNotUpdated;
+  const int k = numContacts();
+  for (int i = 0; i < k; ++i) {
+    const int f = frame_index_[static_cast<std::size_t>(i)];
+    Js_.middleRows<3>(3 * i) = model.frameJacobian(f).topRows<3>();
+    Jsdqd_.segment<3>(3 * i) = model.frameJdotQdot(f).head<3>();
+    positions_[static_cast<std::size_t>(i)] = model.framePosition(f);
+  }
+  const Eigen::MatrixXd& Ainv = model.massMatrixInverse();
+  AinvJsT_.noalias() = Ainv * Js_.transpose();
+  JsAinvJsT_.noalias() = Js_ * AinvJsT_;
+  if (lambda_s_.compute(JsAinvJsT_, kSupportTolerance) < 0) return Status::kFactorizationFailed;
+  Jbar_.noalias() = AinvJsT_ * lambda_s_.pinv();
+  psi_ = Ainv;
+  psi_.noalias() -= Jbar_ * AinvJsT_.transpose();
+  phi_ = psi_.bottomRightCorner(na_, na_);
+  if (phi_pinv_.compute(phi_, kActuatedTolerance) < 0) return Status::kFactorizationFailed;
+  Lstar_.setIdentity();
+  Lstar_.noalias() -= phi_ * phi_pinv_.pinv();
+  bg_ = model.coriolis() + model.gravity();
+  drift_.noalias() = Jbar_ * Jsdqd_;
+  drift_.noalias() += psi_ * bg_;
+  return Status::kOk;
+}
+
+void ContactSet::reactionForces(const RobotModel& model, const Eigen::Ref<const Eigen::VectorXd>& tau,
+                                Eigen::Ref<Eigen::VectorXd> out) const noexcept {
+  // F_r = J̄sᵀ (Uᵀτ − b − g) + Λs J̇s q̇
+  out.noalias() = lambda_s_.pinv() * Jsdqd_;
+  out.noalias() += Jbar_.bottomRows(na_).transpose() * tau;
+  out.noalias() -= Jbar_.transpose() * bg_;
+  (void)model;
+}
+
+Eigen::MatrixXd ContactSet::nullSpaceProjector() const {
+  return Eigen::MatrixXd::Identity(nv_, nv_) - Jbar_ * Js_;
+}
+
+Eigen::MatrixXd ContactSet::dynamicallyConsistentInverseUNs() const {
+  return psi_.rightCols(na_) * phi_pinv_.pinv();
+}
+
+void internalForceMatrix(const std::vector<Eigen::Vector3d>& p, Eigen::Ref<Eigen::MatrixXd> w) noexcept {
+  w.setZero();
+  const int k = static_cast<int>(p.size());
+  int row = 0;
+  for (int i = 0; i < k; ++i) {
+    for (int j = i + 1; j < k; ++j, ++row) {
+      Eigen::Vector3d x = p[static_cast<std::size_t>(i)] - p[static_cast<std::size_t>(j)];
+      const double n = x.norm();
+      if (n > 1e-9) x /= n; else x.setZero();  // coincident contacts: no measurable tension
+      w.block<1, 3>(row, 3 * i) = x.transpose();
+      w.block<1, 3>(row, 3 * j) = -x.transpose();
+    }
+  }
+}
+
+}  // namespace wbosc

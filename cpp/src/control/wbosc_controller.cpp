@@ -1,0 +1,284 @@
+#include "wbosc/control/wbosc_controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <stdexcept>
+
+namespace wbosc {
+
+WboscController::WboscController(const RobotModel& model, std::vector<ContactSpec> contacts,
+                                 std::vector<TaskSpec> tasks, WboscOptions options)
+    : contacts_(model, std::move(contacts)), options_(std::move(options)) {
+  na_ = model.numActuated();
+  nv_ = model.nv();
+  if (tasks.empty()) throw std::invalid_argument("WboscController: no tasks");
+  if (!(options_.dt > 0.0) || !std::isfinite(options_.dt))
+    throw std::invalid_argument("WboscController: dt must be a positive number of seconds");
+  if (options_.torque_limit.size() != 0 && options_.torque_limit.size() != na_)
+    throw std::invalid_argument("WboscController: torque_limit has " + std::to_string(options_.torque_limit.size()) +
+                                " entries but the model has " + std::to_string(na_) + " actuated joints");
+  if (options_.torque_limit.size() != 0 && (options_.torque_limit.array() <= 0.0).any())
+    throw std::invalid_argument("WboscController: torque limits must be positive");
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j)
+      if (tasks[i].name == tasks[j].name) throw std::invalid_argument("task name '" + tasks[i].name + "' repeated");
+    if (tasks[i].priority < 0) throw std::invalid_argument("task '" + tasks[i].name + "': negative priority");
+    tasks_.emplace_back(model, tasks[i]);
+  }
+  std::map<int, std::vector<int>> by_priority;
+  for (int i = 0; i < numTasks(); ++i) by_priority[tasks_[static_cast<std::size_t>(i)].spec().priority].push_back(i);
+  for (const auto& [prio, ids] : by_priority) {
+    Level L;
+    L.tasks = ids;
+    for (int i : ids) L.dim += tasks_[static_cast<std::size_t>(i)].dim();
+    L.G = Eigen::MatrixXd::Zero(L.dim, na_);
+    L.Gp = L.G;
+    L.GpPhi = L.G;
+    L.lambda_Gp = L.G;
+    L.r = Eigen::VectorXd::Zero(L.dim);
+    L.F = L.r;
+    L.M = Eigen::MatrixXd::Zero(L.dim, L.dim);
+    L.lambda.resize(L.dim);
+    levels_.push_back(std::move(L));
+    level_reports_.push_back({levels_.back().dim, 0});
+  }
+  const int k = contacts_.numContacts();
+  n_int_ = k >= 2 ? wbosc::numInternalForces(k) : 0;
+  P_ = Eigen::MatrixXd::Identity(na_, na_);
+  W_ = Eigen::MatrixXd::Zero(n_int_, 3 * k);
+  X_ = Eigen::MatrixXd::Zero(na_, n_int_);
+  XtX_ = Eigen::MatrixXd::Zero(n_int_, n_int_);
+  JintT_ = Eigen::MatrixXd::Zero(na_, n_int_);
+  W_pinvT_ = Eigen::MatrixXd::Zero(3 * k, n_int_);
+  Mtmp_ = Eigen::MatrixXd::Zero(n_int_, n_int_);
+  xtx_pinv_.resize(n_int_);
+  wwt_pinv_.resize(n_int_);
+  for (Eigen::VectorXd* v : {&tau_, &tau_task_, &tau_int_, &tau_good_, &vtmp_na_}) *v = Eigen::VectorXd::Zero(na_);
+  for (Eigen::VectorXd* v : {&reaction_, &vtmp_rows_, &f_perp_, &f_candidate_}) *v = Eigen::VectorXd::Zero(3 * k);
+  for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &vtmp_int_, &internal_bias_, &internal_force_reference})
+    *v = Eigen::VectorXd::Zero(n_int_);
+  margin_ = Eigen::VectorXd::Zero(k);
+  measured_joint_torque = Eigen::VectorXd::Zero(na_);
+  if (n_int_ == 0) internal_force_mode = InternalForceMode::kOff;
+}
+
+int WboscController::taskIndex(const std::string& name) const {
+  for (int i = 0; i < numTasks(); ++i)
+    if (tasks_[static_cast<std::size_t>(i)].name() == name) return i;
+  std::string known;
+  for (const auto& t : tasks_) known += (known.empty() ? "" : ", ") + t.name();
+  throw std::invalid_argument("unknown task '" + name + "' (tasks: " + known + ")");
+}
+
+void WboscController::resetIntegrals() {
+  for (auto& t : tasks_) t.resetIntegral();
+}
+
+Status WboscController::fail(Status s) noexcept {
+  last_status_ = s;
+  ++bad_ticks_;
+  if (have_good_ && bad_ticks_ <= options_.hold_ticks) tau_ = tau_good_;
+  else tau_.setZero();
+  return s;
+}
+
+Status WboscController::compute(const RobotModel& model) noexcept {
+  if (!model.updated()) return fail(Status::kNotUpdated);
+  for (const auto& t : tasks_) {
+    if (!t.desired_position.allFinite() || !t.desired_velocity.allFinite() || !t.desired_acceleration.allFinite() ||
+        !t.kp.allFinite() || !t.ki.allFinite() || !t.kd.allFinite() || !t.feedforward_force.allFinite() ||
+        !t.desired_rotation.allFinite())
+      return fail(Status::kNonFiniteInput);
+  }
+  if (!internal_force_reference.allFinite() || !std::isfinite(internal_force_gain) ||
+      (internal_force_feedback && !measured_joint_torque.allFinite()))
+    return fail(Status::kNonFiniteInput);
+  const Status cs = contacts_.update(model);
+  if (cs != Status::kOk) return fail(cs);
+
+  const Eigen::MatrixXd& psi = contacts_.constrainedInverseInertia();
+  const Eigen::MatrixXd& phi_pinv = contacts_.actuatedInverseInertiaPinv();
+  const Eigen::VectorXd& drift = contacts_.driftAcceleration();
+
+  // ---- prioritized tasks
+  tau_task_.setZero();
+  P_.setIdentity();
+  for (std::size_t l = 0; l < levels_.size(); ++l) {
+    Level& L = levels_[l];
+    int row = 0;
+    for (int i : L.tasks) {
+      Task& t = tasks_[static_cast<std::size_t>(i)];
+      t.update(model);
+      t.computeCommand(options_.dt);
+      const int m = t.dim();
+      L.G.middleRows(row, m).noalias() = t.jacobian * psi.rightCols(na_);  // G = J Ψ Uᵀ
+      // r = u − a, a = J̇q̇ − J c
+      L.r.segment(row, m) = t.command - t.jdot_qdot;
+      L.r.segment(row, m).noalias() += t.jacobian * drift;
+      L.F.segment(row, m) = t.feedforward_force;  // f, added after Λ* r below
+      row += m;
+    }
+    L.r.noalias() -= L.G * tau_task_;  // coupling with the levels above
+    // Scale of the level before projection, trace(G Φ⁺ Gᵀ): the pseudo-inverse threshold is
+    // relative to it, so that what the levels above consumed counts as zero (not rescaled).
+    L.GpPhi.noalias() = L.G * phi_pinv;
+    const double scale = L.GpPhi.cwiseProduct(L.G).sum();
+    L.Gp.noalias() = L.G * P_;          // G_{l|p}
+    L.GpPhi.noalias() = L.Gp * phi_pinv;
+    L.M.noalias() = L.GpPhi * L.Gp.transpose();
+    const int rank = L.lambda.compute(L.M, options_.task_tolerance, scale);
+    if (rank < 0) return fail(Status::kFactorizationFailed);
+    level_reports_[l].rank = rank;
+    L.F.noalias() += L.lambda.pinv() * L.r;              // F = Λ*(u − a − G τ_prev) + f
+    tau_task_.noalias() += L.GpPhi.transpose() * L.F;     // τ_l = J*_{l|p}ᵀ F, J*_{l|p} = G_{l|p} Φ⁺
+    L.lambda_Gp.noalias() = L.lambda.pinv() * L.Gp;
+    P_.noalias() -= L.GpPhi.transpose() * L.lambda_Gp;    // P_l = P_{l−1} − Φ⁺ G_{l|p}ᵀ Λ* G_{l|p}
+  }
+
+  // ---- internal forces
+  tau_int_.setZero();
+  if (n_int_ > 0) computeInternalForces(model);
+  tau_ = tau_task_;
+  if (internal_force_mode != InternalForceMode::kOff) tau_.noalias() += contacts_.actuationNullProjector().transpose() * tau_int_;
+
+  // ---- torque limits
+  saturated_ = 0;
+  if (options_.torque_limit.size() == na_) {
+    for (int j = 0; j < na_; ++j) {
+      const double lim = options_.torque_limit[j];
+      if (std::abs(tau_[j]) > lim) { tau_[j] = std::copysign(lim, tau_[j]); saturated_ |= 1u << j; }
+    }
+  }
+  if (!tau_.allFinite()) return fail(Status::kFactorizationFailed);
+
+  // ---- predicted reaction forces (eq. 30/31) and contact feasibility
+  contacts_.reactionForces(model, tau_, reaction_);
+  if (n_int_ > 0) f_int_predicted_.noalias() = W_ * reaction_;
+  violations_ = 0;
+  for (int c = 0; c < contacts_.numContacts(); ++c) {
+    const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
+    const Eigen::Vector3d f = -reaction_.segment<3>(3 * c);  // ground on robot
+    const double fn = spec.normal.dot(f);
+    const double ft = (f - fn * spec.normal).norm();
+    margin_[c] = spec.friction * fn - ft;
+    if (fn < 0.0 || margin_[c] < 0.0) violations_ |= 1u << c;
+  }
+
+  tau_good_ = tau_;
+  have_good_ = true;
+  bad_ticks_ = 0;
+  last_status_ = Status::kOk;
+  return Status::kOk;
+}
+
+void WboscController::computeInternalForces(const RobotModel& model) noexcept {
+  const int k = contacts_.numContacts();
+  // W_int from the current contact positions (same as internalForceMatrix(), without a vector copy)
+  {
+    W_.setZero();
+    int row = 0;
+    for (int i = 0; i < k; ++i)
+      for (int j = i + 1; j < k; ++j, ++row) {
+        Eigen::Vector3d x = contacts_.contactPosition(i) - contacts_.contactPosition(j);
+        const double n = x.norm();
+        if (n > 1e-9) x /= n; else x.setZero();
+        W_.block<1, 3>(row, 3 * i) = x.transpose();
+        W_.block<1, 3>(row, 3 * j) = -x.transpose();
+      }
+  }
+  const Eigen::MatrixXd& Jbar = contacts_.supportJacobianBar();
+  const Eigen::MatrixXd& Lstar = contacts_.actuationNullProjector();
+  // X = J̄*_{i|l} = L* U J̄s Wᵀ  (na x n_int)
+  f_candidate_.setZero();
+  JintT_.noalias() = Jbar.bottomRows(na_) * W_.transpose();
+  X_.noalias() = Lstar * JintT_;
+  XtX_.noalias() = X_.transpose() * X_;
+  xtx_pinv_.compute(XtX_, 1e-9);
+  JintT_.noalias() = X_ * xtx_pinv_.pinv();  // J*_{i|l}ᵀ = X (XᵀX)⁺
+  // μ_i* + p_i* = W (J̄sᵀ (b + g) − Λs J̇s q̇)
+  vtmp_rows_.noalias() = Jbar.transpose() * contacts_.biasForces();
+  vtmp_rows_.noalias() -= contacts_.supportInertia() * contacts_.supportJdotQdot();
+  internal_bias_.noalias() = W_ * vtmp_rows_;
+  // F_int,{t} = W J̄sᵀ Uᵀ τ_task
+  vtmp_rows_.noalias() = Jbar.bottomRows(na_).transpose() * tau_task_;
+  vtmp_int_.noalias() = W_ * vtmp_rows_;
+  // measured internal forces from the spring torques (eq. 6, with the J̇s the print drops)
+  contacts_.reactionForces(model, measured_joint_torque, f_candidate_);
+  f_int_measured_.noalias() = W_ * f_candidate_;
+  if (internal_force_mode == InternalForceMode::kOff) return;
+  if (internal_force_mode == InternalForceMode::kStatics) {
+    // reaction forces of the task torques alone, without their internal component
+    contacts_.reactionForces(model, tau_task_, f_candidate_);
+    Mtmp_.noalias() = W_ * W_.transpose();
+    wwt_pinv_.compute(Mtmp_, 1e-9);
+    W_pinvT_.noalias() = W_.transpose() * wwt_pinv_.pinv();
+    f_perp_ = f_candidate_;
+    f_perp_.noalias() -= W_pinvT_ * (W_ * f_candidate_);
+    chooseInternalForceByStatics();
+  }
+  // τ_int = J*_{i|l}ᵀ (F_ref − F_int,{t} + μ* + p* + K_F (F_ref − F_act))
+  Eigen::VectorXd& rhs = vtmp_int_;  // holds F_int,{t}
+  rhs = internal_force_reference - rhs + internal_bias_;
+  if (internal_force_feedback) rhs.noalias() += internal_force_gain * (internal_force_reference - f_int_measured_);
+  tau_int_.noalias() = JintT_ * rhs;
+}
+
+// Method 1 of Sec. IV-B: statics. Among the internal forces, pick the one whose contact forces sit
+// deepest inside their friction cones: maximise min_c (μ_c f_n,c − |f_t,c|), a concave function of
+// F_int, by golden-section search per coordinate (bounded work: 4 sweeps of 48 evaluations).
+void WboscController::chooseInternalForceByStatics() noexcept {
+  const int k = contacts_.numContacts();
+  double weight = 0.0;
+  for (int c = 0; c < k; ++c) weight += f_perp_.segment<3>(3 * c).norm();
+  const double bound = 4.0 * std::max(weight, 1.0);
+  auto score = [&](const Eigen::VectorXd& fint) {
+    double worst = std::numeric_limits<double>::infinity();
+    for (int c = 0; c < k; ++c) {
+      const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
+      Eigen::Vector3d f = -f_perp_.segment<3>(3 * c);
+      f.noalias() -= W_pinvT_.middleRows<3>(3 * c) * fint;
+      const double fn = spec.normal.dot(f);
+      worst = std::min(worst, spec.friction * fn - (f - fn * spec.normal).norm());
+    }
+    return worst;
+  };
+  Eigen::VectorXd& x = internal_force_reference;
+  const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
+  for (int sweep = 0; sweep < (n_int_ == 1 ? 1 : 4); ++sweep) {
+    for (int i = 0; i < n_int_; ++i) {
+      double lo = -bound, hi = bound;
+      double a = hi - golden * (hi - lo), b = lo + golden * (hi - lo);
+      x[i] = a; double fa = score(x);
+      x[i] = b; double fb = score(x);
+      for (int it = 0; it < 48; ++it) {
+        if (fa < fb) { lo = a; a = b; fa = fb; b = lo + golden * (hi - lo); x[i] = b; fb = score(x); }
+        else { hi = b; b = a; fb = fa; a = hi - golden * (hi - lo); x[i] = a; fa = score(x); }
+      }
+      x[i] = 0.5 * (lo + hi);
+    }
+  }
+}
+
+WboscController::TaskQuantities WboscController::taskQuantities(const RobotModel& model, int i) const {
+  const Task& t = tasks_[static_cast<std::size_t>(i)];
+  const Eigen::MatrixXd ubar = contacts_.dynamicallyConsistentInverseUNs();
+  const Eigen::MatrixXd& psi = contacts_.constrainedInverseInertia();
+  TaskQuantities out;
+  out.contact_consistent_jacobian = t.jacobian * ubar;  // J* = J ŪNs (eq. 35)
+  const Eigen::MatrixXd lambda_inv =
+      out.contact_consistent_jacobian * contacts_.actuatedInverseInertia() * out.contact_consistent_jacobian.transpose();
+  SymmetricPseudoInverse pinv(lambda_inv.rows());
+  pinv.compute(lambda_inv, options_.task_tolerance);
+  out.inertia = pinv.pinv();
+  // a = a_velocity + a_gravity; μ* = −Λ* a_velocity, p* = −Λ* a_gravity
+  const Eigen::VectorXd a_vel = t.jdot_qdot - t.jacobian * (contacts_.supportJacobianBar() * contacts_.supportJdotQdot() +
+                                                            psi * model.coriolis());
+  const Eigen::VectorXd a_grav = -t.jacobian * (psi * model.gravity());
+  out.coriolis_force = -out.inertia * a_vel;
+  out.gravity_force = -out.inertia * a_grav;
+  return out;
+}
+
+}  // namespace wbosc
