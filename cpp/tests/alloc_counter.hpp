@@ -20,7 +20,14 @@ struct Scope {  // counts allocations while alive
   ~Scope() { counting() = false; }
   long allocations() const { return count(); }
 };
-inline void note() { if (counting()) ++count(); }
+// Called for each counted allocation: a debugger breakpoint here shows who allocated.
+extern "C" __attribute__((noinline)) inline void alloc_counter_hit() { asm volatile(""); }
+inline void note() {
+  if (counting()) {
+    ++count();
+    alloc_counter_hit();
+  }
+}
 }  // namespace alloc_counter
 
 extern "C" {

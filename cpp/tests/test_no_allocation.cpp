@@ -6,6 +6,7 @@
 
 #include "alloc_counter.hpp"
 #include "check.hpp"
+#include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/model/robot_model.hpp"
 
 int main() {
@@ -43,5 +44,62 @@ int main() {
   }
   std::printf("allocations in 101 updates: %ld\n", allocations);
   CHECK(allocations == 0);
+
+  // ---- the WBOSC tick: dual support with internal forces (user reference with feedback, and
+  // the statics method), single support with the paper's task set, and the error path.
+  using wbosc::TaskSpec;
+  using wbosc::TaskType;
+  std::vector<TaskSpec> dual_tasks = {{"com", TaskType::kCom, "", {2}, 0},
+                                      {"body", TaskType::kOrientation, "", {2, 1, 0}, 0}};
+  std::vector<TaskSpec> single_tasks = {{"com", TaskType::kCom, "", {2}, 0},
+                                        {"body", TaskType::kOrientation, "", {1, 0}, 0},
+                                        {"swing", TaskType::kFramePosition, "rfoot", {0, 1, 2}, 0},
+                                        {"posture", TaskType::kJointPosition, "", {0, 1, 2, 3, 4, 5}, 1}};
+  wbosc::WboscOptions wopt;
+  wopt.torque_limit = Eigen::VectorXd::Constant(6, 150.0);
+  wbosc::WboscController dual(model, {{"lfoot"}, {"rfoot"}}, dual_tasks, wopt);
+  wbosc::WboscController statics(model, {{"lfoot"}, {"rfoot"}}, dual_tasks, wopt);
+  wbosc::WboscController single(model, {{"lfoot"}}, single_tasks, wopt);
+  dual.internal_force_reference[0] = 50.0;
+  dual.internal_force_feedback = true;
+  dual.internal_force_gain = 2.0;
+  statics.internal_force_mode = wbosc::InternalForceMode::kStatics;
+  q.tail(6) << 0.02, -0.71, 1.73, -0.02, -0.71, 1.73;
+  v.setZero();
+  CHECK(model.update(q, v) == wbosc::Status::kOk);
+  CHECK(dual.compute(model) == wbosc::Status::kOk);  // first ticks outside the counted scope
+  CHECK(statics.compute(model) == wbosc::Status::kOk);
+  CHECK(single.compute(model) == wbosc::Status::kOk);
+  long tick_allocations = -1;
+  long per_controller[3] = {0, 0, 0};
+  int ok_ticks = 0;
+  {
+    alloc_counter::Scope scope;
+    for (int k = 0; k < 100; ++k) {
+      q[7 + k % 6] += 0.001;
+      v[k % model.nv()] = 0.05 * (k % 7);
+      (void)model.update(q, v);
+      dual.measured_joint_torque = dual.torque();
+      single.task(2).desired_position[0] = 0.001 * k;
+      single.task(2).feedforward_force[2] = -0.5 * k;  // transition force ramp
+      long before = alloc_counter::count();
+      ok_ticks += dual.compute(model) == wbosc::Status::kOk;
+      per_controller[0] += alloc_counter::count() - before;
+      before = alloc_counter::count();
+      ok_ticks += statics.compute(model) == wbosc::Status::kOk;
+      per_controller[1] += alloc_counter::count() - before;
+      before = alloc_counter::count();
+      ok_ticks += single.compute(model) == wbosc::Status::kOk;
+      per_controller[2] += alloc_counter::count() - before;
+    }
+    single.task(0).desired_position[0] = std::nan("");
+    (void)single.compute(model);  // error path: safe command, no allocation
+    tick_allocations = scope.allocations();
+  }
+  std::printf("allocations in 301 controller ticks: %ld (ok ticks %d; dual %ld, statics %ld, single %ld)\n",
+              tick_allocations, ok_ticks, per_controller[0], per_controller[1], per_controller[2]);
+  CHECK(ok_ticks == 300);
+  CHECK(tick_allocations == 0);
+  CHECK(single.torque().allFinite());
   TEST_MAIN_END();
 }

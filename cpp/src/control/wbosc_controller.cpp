@@ -57,7 +57,7 @@ WboscController::WboscController(const RobotModel& model, std::vector<ContactSpe
   wwt_pinv_.resize(n_int_);
   for (Eigen::VectorXd* v : {&tau_, &tau_task_, &tau_int_, &tau_good_, &vtmp_na_}) *v = Eigen::VectorXd::Zero(na_);
   for (Eigen::VectorXd* v : {&reaction_, &vtmp_rows_, &f_perp_, &f_candidate_}) *v = Eigen::VectorXd::Zero(3 * k);
-  for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &vtmp_int_, &internal_bias_, &internal_force_reference})
+  for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &vtmp_int_, &vtmp_int2_, &internal_bias_, &internal_force_reference})
     *v = Eigen::VectorXd::Zero(n_int_);
   margin_ = Eigen::VectorXd::Zero(k);
   measured_joint_torque = Eigen::VectorXd::Zero(na_);
@@ -215,7 +215,8 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
     wwt_pinv_.compute(Mtmp_, 1e-9);
     W_pinvT_.noalias() = W_.transpose() * wwt_pinv_.pinv();
     f_perp_ = f_candidate_;
-    f_perp_.noalias() -= W_pinvT_ * (W_ * f_candidate_);
+    vtmp_int2_.noalias() = W_ * f_candidate_;
+    f_perp_.noalias() -= W_pinvT_ * vtmp_int2_;
     chooseInternalForceByStatics();
   }
   // τ_int = J*_{i|l}ᵀ (F_ref − F_int,{t} + μ* + p* + K_F (F_ref − F_act))

@@ -9,17 +9,31 @@
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
+#include <stdexcept>
+#include <string>
+
 namespace wbosc {
 
 class SymmetricPseudoInverse {
  public:
+  // Eigen's solver allocates Householder workspaces for fully dynamic matrices; with a
+  // compile-time bound on the size they live on the stack. 24 covers 8 point contacts or
+  // 24 actuated joints.
+  static constexpr int kMaxSize = 24;
+  using BoundedMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxSize, kMaxSize>;
+  using BoundedVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxSize, 1>;
+
   explicit SymmetricPseudoInverse(Eigen::Index n = 0) { resize(n); }
 
   void resize(Eigen::Index n) {
-    solver_ = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(n);
+    if (n > kMaxSize)
+      throw std::invalid_argument("SymmetricPseudoInverse: size " + std::to_string(n) + " exceeds the bound " +
+                                  std::to_string(kMaxSize));
+    work_ = BoundedMatrix::Zero(n, n);
+    solver_ = Eigen::SelfAdjointEigenSolver<BoundedMatrix>(n);
     pinv_ = Eigen::MatrixXd::Zero(n, n);
-    scaled_ = Eigen::MatrixXd::Zero(n, n);
-    inverse_values_ = Eigen::VectorXd::Zero(n);
+    scaled_ = BoundedMatrix::Zero(n, n);
+    inverse_values_ = BoundedVector::Zero(n);
     rank_ = 0;
   }
 
@@ -30,7 +44,8 @@ class SymmetricPseudoInverse {
     const Eigen::Index n = m.rows();
     if (n == 0) { rank_ = 0; return 0; }
     if (!m.allFinite()) { pinv_.setZero(); rank_ = -1; return -1; }
-    solver_.compute(m, Eigen::ComputeEigenvectors);
+    work_ = m;
+    solver_.compute(work_, Eigen::ComputeEigenvectors);
     if (solver_.info() != Eigen::Success) { pinv_.setZero(); rank_ = -1; return -1; }
     const auto& values = solver_.eigenvalues();  // ascending
     const double threshold = relative_tolerance * std::max(values[n - 1], absolute_floor);
@@ -47,12 +62,13 @@ class SymmetricPseudoInverse {
 
   const Eigen::MatrixXd& pinv() const { return pinv_; }
   int rank() const { return rank_; }
-  const Eigen::VectorXd& eigenvalues() const { return solver_.eigenvalues(); }
+  const BoundedVector& eigenvalues() const { return solver_.eigenvalues(); }
 
  private:
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver_;
-  Eigen::MatrixXd pinv_, scaled_;
-  Eigen::VectorXd inverse_values_;
+  Eigen::SelfAdjointEigenSolver<BoundedMatrix> solver_;
+  BoundedMatrix work_, scaled_;
+  Eigen::MatrixXd pinv_;
+  BoundedVector inverse_values_;
   int rank_ = 0;
 };
 

@@ -127,7 +127,7 @@ class WboscController {
   int na_ = 0, nv_ = 0, n_int_ = 0;
   Eigen::MatrixXd P_, W_, X_, XtX_, JintT_, Mtmp_;
   Eigen::VectorXd tau_, tau_task_, tau_int_, tau_good_, reaction_, f_int_predicted_, f_int_measured_, margin_;
-  Eigen::VectorXd vtmp_na_, vtmp_rows_, vtmp_int_, internal_bias_, f_perp_, f_candidate_;
+  Eigen::VectorXd vtmp_na_, vtmp_rows_, vtmp_int_, vtmp_int2_, internal_bias_, f_perp_, f_candidate_;
   Eigen::MatrixXd W_pinvT_;  // Wᵀ (W Wᵀ)⁺: internal forces -> reaction forces
   SymmetricPseudoInverse xtx_pinv_, wwt_pinv_;
   unsigned violations_ = 0, saturated_ = 0;
