@@ -320,3 +320,30 @@ def test_bad_configuration_errors(model):
     single = make_controller(model, ["lfoot"], PAPER_DUAL_TASKS())
     with pytest.raises(ValueError, match="at least two contacts"):
         single.internal_force_mode = "user"
+
+
+def test_task_jdot_qdot_matches_finite_differences(model, hume_info, rng):
+    """Each task's J̇q̇ equals d/dt (J(q(t)) v) along the flow q(t) = q ⊕ v t."""
+    tasks = [_core.TaskSpec("com", "com", [0, 1, 2]), _core.TaskSpec("body", "orientation", [0, 1, 2]),
+             _core.TaskSpec("foot", "frame_position", [0, 1, 2], frame="rfoot"),
+             _core.TaskSpec("imu", "orientation", [0, 1, 2], frame="imu"),
+             _core.TaskSpec("knees", "joint_position", [2, 5])]
+    import pinocchio as pin
+
+    pm = pin.buildModelFromUrdf(str(hume_info.urdf), pin.JointModelFreeFlyer())
+    ctl = make_controller(model, ["lfoot"], tasks)
+    h = 1e-6
+
+    def jv(q, v):
+        model.update(q, v)
+        ctl.compute(model)
+        return {n: ctl.task(n).jacobian @ v for n in ctl.task_names}
+
+    for _ in range(10):
+        q, v = random_state(model, rng)
+        model.update(q, v)
+        ctl.compute(model)
+        ref = {n: ctl.task(n).jdot_qdot for n in ctl.task_names}
+        plus, minus = jv(pin.integrate(pm, q, v * h), v), jv(pin.integrate(pm, q, -v * h), v)
+        for n in ctl.task_names:
+            assert np.allclose(ref[n], (plus[n] - minus[n]) / (2 * h), atol=1e-5), n
