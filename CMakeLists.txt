@@ -63,6 +63,7 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/wboscConfigVersion.
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/wboscConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/wboscConfigVersion.cmake
   DESTINATION ${WBOSC_PKG_DIR}/lib/cmake/wbosc)
 install(DIRECTORY models/hume DESTINATION ${WBOSC_PKG_DIR}/models FILES_MATCHING PATTERN "*.urdf" PATTERN "*.xml" PATTERN "*.json")
+# (python/wbosc/config/*.toml ships with the Python package sources)
 
 # ---------------------------------------------------------------- Python extension
 if(WBOSC_BUILD_PYTHON)

@@ -110,6 +110,18 @@ const char* modeToString(wbosc::InternalForceMode m) {
   return "?";
 }
 
+std::map<std::string, std::vector<double>> benchTick(wbosc::RobotModel& m, wbosc::WboscController& c,
+                                                     const Eigen::VectorXd& q, const Eigen::VectorXd& v, int n) {
+  if (m.update(q, v) != wbosc::Status::kOk || c.compute(m) != wbosc::Status::kOk)
+    throw std::invalid_argument("bench_tick: the state or the controller is invalid");
+  std::map<std::string, std::vector<double>> out;
+  out["tick"] = timeSamples([&] { (void)m.update(q, v); (void)c.compute(m); }, n);
+  out["controller"] = timeSamples([&] { (void)c.compute(m); }, n);
+  out["floor"] = timeSamples([&] { m.computeDynamicsFloor(); }, n);
+  (void)m.update(q, v);
+  return out;
+}
+
 }  // namespace
 
 NB_MODULE(_core, mod) {
@@ -368,6 +380,8 @@ NB_MODULE(_core, mod) {
   conv.def("mujoco_to_pinocchio_force", &c::mujocoToPinocchioForce, "qpos"_a, "force"_a);
   conv.def("mujoco_to_pinocchio_bias", &c::mujocoToPinocchioBias, "qpos"_a, "qvel"_a, "mass_matrix"_a, "bias"_a);
 
+  mod.def("bench_tick", &benchTick, "model"_a, "controller"_a, "q"_a, "v"_a, "samples"_a = 5000,
+          "Time one full tick (model update + controller), the controller alone and the Pinocchio dynamics floor.");
   mod.def("bench_model", &benchModel, "model"_a, "q"_a, "v"_a, "samples"_a = 5000,
           "Time RobotModel.update and its parts in a C++ loop; returns {name: [microseconds]}.");
 }

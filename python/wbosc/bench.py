@@ -52,8 +52,49 @@ def bench_model(samples: int) -> list[dict]:
     return records
 
 
+def _python_samples(fn, samples: int) -> list[float]:
+    for _ in range(max(10, samples // 10)):
+        fn()
+    out = []
+    for _ in range(samples):
+        t0 = time.perf_counter_ns()
+        fn()
+        out.append((time.perf_counter_ns() - t0) * 1e-3)
+    return out
+
+
+def bench_ticks(samples: int) -> list[dict]:
+    """One full tick (model update + WBOSC) with the paper's task sets, and the dynamics floor."""
+    from .hume_control import dual_support_controller, single_support_controller
+
+    info = hume()
+    model = info.robot_model()
+    q, v = _hume_state(model)
+    model.update(q, v)
+    dual = dual_support_controller(model)
+    dual.internal_force_mode = "user"
+    dual.internal_force_reference = np.array([50.0])
+    dual.internal_force_feedback = True
+    dual.internal_force_gain = 1.0
+    single = single_support_controller(model, "left")
+    records = []
+    for name, ctl in (("dual", dual), ("single", single)):
+        res = _core.bench_tick(model, ctl, q, v, samples)
+        records.append(_record(f"wbosc.tick.{name}", res["tick"], "c++"))
+        records.append(_record(f"wbosc.controller.{name}", res["controller"], "c++"))
+        if name == "dual":
+            records.append(_record("dynamics.floor.dual", res["floor"], "c++"))
+
+        def tick(ctl=ctl):
+            model.update(q, v)
+            ctl.compute(model)
+
+        records.append(_record(f"wbosc.tick.{name}.python", _python_samples(tick, samples), "python"))
+    return records
+
+
 def run(samples: int = 5000) -> list[dict]:
-    return bench_model(samples)
+    return bench_model(samples) + bench_ticks(samples)
 
 
 def format_table(records: list[dict]) -> str:

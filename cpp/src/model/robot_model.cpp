@@ -233,6 +233,14 @@ void RobotModel::computeInverse() noexcept {
   pin::cholesky::computeMinv(m.model, m.data, m.Ainv);
 }
 
+void RobotModel::computeDynamicsFloor() noexcept {
+  Impl& m = *impl_;
+  pin::crba(m.model, m.data, m.q);
+  pin::nonLinearEffects(m.model, m.data, m.q, m.v);
+  pin::computeJointJacobians(m.model, m.data, m.q);
+  pin::cholesky::decompose(m.model, m.data);
+}
+
 Status RobotModel::update(const Eigen::Ref<const Eigen::VectorXd>& q,
                           const Eigen::Ref<const Eigen::VectorXd>& v) noexcept {
   const Status s = setState(q, v);

@@ -82,6 +82,9 @@ class RobotModel {
   void computeMassMatrix() noexcept;       // CRBA + armature, symmetrised
   void computeNonlinearEffects() noexcept; // b (RNEA) and g (from the CoM Jacobian)
   void computeInverse() noexcept;          // sparse Cholesky of A and A⁻¹
+  // Benchmark reference ("dynamics floor"): Pinocchio's CRBA + nonlinear effects + joint
+  // Jacobians + the Cholesky factorisation of A at the current state, nothing else.
+  void computeDynamicsFloor() noexcept;
 
   // ---- results of the last successful update
   const Eigen::VectorXd& q() const;
