@@ -42,6 +42,8 @@ add_library(wbosc SHARED
   cpp/src/control/contact_set.cpp
   cpp/src/control/task.cpp
   cpp/src/control/wbosc_controller.cpp
+  cpp/src/estimation/simple_estimator.cpp
+  cpp/src/behavior/stand_behavior.cpp
 )
 add_library(wbosc::wbosc ALIAS wbosc)
 target_include_directories(wbosc PUBLIC
@@ -65,13 +67,34 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/wboscConfig.cmake ${CMAKE_CURRENT_BINA
 install(DIRECTORY models/hume DESTINATION ${WBOSC_PKG_DIR}/models FILES_MATCHING PATTERN "*.urdf" PATTERN "*.xml" PATTERN "*.json")
 # (python/wbosc/config/*.toml ships with the Python package sources)
 
+# ---------------------------------------------------------------- the world (links MuJoCo)
+# MuJoCo's C library and headers come from the mujoco wheel (<site-packages>/mujoco).
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c "import mujoco, os; print(os.path.dirname(mujoco.__file__))"
+  OUTPUT_VARIABLE WBOSC_MUJOCO_DIR OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _mj_rc)
+if(NOT _mj_rc EQUAL 0)
+  message(FATAL_ERROR "wbosc: the mujoco Python package is needed to build the world (pip install mujoco)")
+endif()
+file(GLOB WBOSC_MUJOCO_LIB "${WBOSC_MUJOCO_DIR}/libmujoco.so.*")
+list(GET WBOSC_MUJOCO_LIB 0 WBOSC_MUJOCO_LIB)
+message(STATUS "wbosc: MuJoCo ${WBOSC_MUJOCO_LIB}")
+add_library(wbosc_mujoco SHARED IMPORTED)
+set_target_properties(wbosc_mujoco PROPERTIES IMPORTED_LOCATION "${WBOSC_MUJOCO_LIB}"
+  INTERFACE_INCLUDE_DIRECTORIES "${WBOSC_MUJOCO_DIR}/include")
+add_library(wbosc_sim SHARED cpp/sim/simulation.cpp)
+target_link_libraries(wbosc_sim PUBLIC wbosc PRIVATE wbosc_mujoco)
+target_compile_options(wbosc_sim PRIVATE -Wall -Wextra)
+set_target_properties(wbosc_sim PROPERTIES INSTALL_RPATH "$ORIGIN;$ORIGIN/../../cmeel.prefix/lib;$ORIGIN/../../mujoco"
+  BUILD_RPATH "${WBOSC_CMEEL_PREFIX}/lib;${WBOSC_MUJOCO_DIR}")
+install(TARGETS wbosc_sim LIBRARY DESTINATION ${WBOSC_PKG_DIR}/lib)
+
 # ---------------------------------------------------------------- Python extension
 if(WBOSC_BUILD_PYTHON)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
     OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC cpp/bindings/module.cpp)
-  target_link_libraries(_core PRIVATE wbosc)
-  set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib;$ORIGIN/../cmeel.prefix/lib")
+  nanobind_add_module(_core NB_STATIC cpp/bindings/module.cpp cpp/bindings/sim_bindings.cpp)
+  target_link_libraries(_core PRIVATE wbosc wbosc_sim)
+  set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/lib;$ORIGIN/../cmeel.prefix/lib;$ORIGIN/../mujoco")
   install(TARGETS _core LIBRARY DESTINATION ${WBOSC_PKG_DIR})
 endif()

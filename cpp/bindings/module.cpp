@@ -124,6 +124,8 @@ std::map<std::string, std::vector<double>> benchTick(wbosc::RobotModel& m, wbosc
 
 }  // namespace
 
+void bindSim(nb::module_& mod);  // sim_bindings.cpp
+
 NB_MODULE(_core, mod) {
   mod.doc() = "wbosc C++ core";
   mod.attr("build_type") = WBOSC_BUILD_TYPE;
@@ -379,6 +381,8 @@ NB_MODULE(_core, mod) {
   conv.def("mujoco_to_pinocchio_jacobian", &c::mujocoToPinocchioJacobian, "qpos"_a, "jacobian"_a);
   conv.def("mujoco_to_pinocchio_force", &c::mujocoToPinocchioForce, "qpos"_a, "force"_a);
   conv.def("mujoco_to_pinocchio_bias", &c::mujocoToPinocchioBias, "qpos"_a, "qvel"_a, "mass_matrix"_a, "bias"_a);
+
+  bindSim(mod);
 
   mod.def("bench_tick", &benchTick, "model"_a, "controller"_a, "q"_a, "v"_a, "samples"_a = 5000,
           "Time one full tick (model update + controller), the controller alone and the Pinocchio dynamics floor.");

@@ -1,6 +1,6 @@
 """Experiments: one module per experiment (config -> run -> log -> metrics -> plots)."""
 from __future__ import annotations
 
-from . import drop
+from . import drop, stand
 
-EXPERIMENTS = {"drop": drop}
+EXPERIMENTS = {"drop": drop, "stand": stand}

@@ -1,0 +1,58 @@
+// The joint-level SEA torque controller that runs on each joint's DSP (paper Sec. III-B, IV-A):
+// PI on the spring torque with motor-velocity feedback (passivity-based, Vallery et al.),
+//   τ_motor = τ_ref + Kp (τ_ref − τ_s) + Ki ∫(τ_ref − τ_s) dt − Kd θ̇_motor,
+// with the gain schedule of Sec. IV-A: the integral gain is on for swing-leg joints and off for
+// stance-leg joints. It sees only its own joint.
+//
+// Locked output, rotor inertia J, spring k, rotor damping b: the torque loop is the second-order
+//   τ̈_s + ((b + Kd)/J) τ̇_s + (k (1 + Kp)/J) τ_s = (k (1 + Kp)/J) τ_ref   (Ki = 0),
+// so ω_n = √(k(1+Kp)/J) and ζ = (b + Kd) / (2 J ω_n).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+
+namespace wbosc {
+
+struct JointTorqueGains {
+  double kp = 0.0;             // dimensionless
+  double ki = 0.0;             // 1/s
+  double kd_motor = 0.0;       // N·m·s/rad
+  double integral_limit = 20;  // N·m·s
+};
+
+class JointTorqueController {
+ public:
+  void setGains(const JointTorqueGains& stance, const JointTorqueGains& swing) {
+    stance_ = stance;
+    swing_ = swing;
+  }
+  void reset() { integral_ = 0.0; }
+
+  // One DSP period. `swing` selects the swing-leg gains; with a zero integral gain (the stance
+  // hip and knee of Table I) the integral is cleared, so a swing-phase integral never carries
+  // over into stance.
+  double update(double tau_ref, double tau_sensor, double motor_velocity, bool swing, double dt) noexcept {
+    const JointTorqueGains& g = swing ? swing_ : stance_;
+    const double e = tau_ref - tau_sensor;
+    if (g.ki != 0.0) {
+      integral_ = std::clamp(integral_ + e * dt, -g.integral_limit, g.integral_limit);
+    } else {
+      integral_ = 0.0;
+    }
+    return tau_ref + g.kp * e + g.ki * integral_ - g.kd_motor * motor_velocity;
+  }
+
+  static double naturalFrequency(double stiffness, double rotor_inertia, double kp) {
+    return std::sqrt(stiffness * (1.0 + kp) / rotor_inertia);
+  }
+  static double dampingRatio(double stiffness, double rotor_inertia, double kp, double kd, double rotor_damping) {
+    return (rotor_damping + kd) / (2.0 * rotor_inertia * naturalFrequency(stiffness, rotor_inertia, kp));
+  }
+
+ private:
+  JointTorqueGains stance_, swing_;
+  double integral_ = 0.0;
+};
+
+}  // namespace wbosc

@@ -1,0 +1,61 @@
+// StandBehavior: the robot software of `wbosc run stand` (robot side): estimator -> model ->
+// dual-support WBOSC with tasks [CoM x, CoM z, pitch, roll] and the internal force between the
+// feet, holding the CoM where it was when the robot was released.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "wbosc/control/wbosc_controller.hpp"
+#include "wbosc/estimation/simple_estimator.hpp"
+#include "wbosc/model/robot_model.hpp"
+#include "wbosc/robot_io.hpp"
+
+namespace wbosc {
+
+struct StandOptions {
+  std::string urdf;
+  Eigen::VectorXd armature;
+  std::string left_foot = "lfoot", right_foot = "rfoot";
+  std::vector<Eigen::Vector3d> led_pattern;  // torso-frame LED positions
+  Eigen::Vector3d imu_position = Eigen::Vector3d::Zero();
+  // task gains [CoM x, CoM z, pitch, roll]
+  Eigen::Vector4d kp = Eigen::Vector4d(100, 270, 200, 210);
+  Eigen::Vector4d ki = Eigen::Vector4d(5, 20, 20, 35);
+  Eigen::Vector4d kd = Eigen::Vector4d(20, 10, 15, 10);
+  double com_height = -1.0;           // desired CoM height (m); < 0: the height at release
+  double internal_force = 0.0;        // F_int,ref (N), positive pushes the feet apart
+  double internal_force_gain = 0.0;   // K_F
+  bool internal_force_feedback = false;
+  bool internal_force_statics = false;  // method 1 instead of the reference above
+  Eigen::VectorXd torque_limit;
+  double release_time = 0.0;          // before this the controller only estimates (robot supported)
+  double dt = 1.0 / 1500.0;
+};
+
+class StandBehavior : public RobotSoftware {
+ public:
+  explicit StandBehavior(StandOptions options);
+  void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept override;
+
+  // telemetry of the last tick (robot-side values only)
+  static constexpr int kTelemetry = 17;
+  static const char* telemetryName(int i);
+  const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
+  const RobotModel& model() const { return *model_; }
+  const WboscController& controller() const { return *controller_; }
+
+ private:
+  StandOptions opt_;
+  std::unique_ptr<RobotModel> model_;
+  std::unique_ptr<SimpleEstimator> estimator_;
+  std::unique_ptr<WboscController> controller_;
+  Eigen::Vector3d com_des_ = Eigen::Vector3d::Zero();
+  bool released_ = false;
+  Eigen::Matrix<double, kTelemetry, 1> telemetry_ = Eigen::Matrix<double, kTelemetry, 1>::Zero();
+};
+
+}  // namespace wbosc

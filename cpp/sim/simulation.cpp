@@ -1,0 +1,417 @@
+#include "wbosc/sim/simulation.hpp"
+
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace wbosc::sim {
+
+namespace {
+
+[[noreturn]] void fail(const std::string& msg) { throw std::invalid_argument(msg); }
+
+int idOf(const mjModel* m, mjtObj type, const std::string& name, const char* what) {
+  const int id = mj_name2id(m, type, name.c_str());
+  if (id < 0) fail(std::string("world model has no ") + what + " named '" + name + "'");
+  return id;
+}
+
+void requireRate(double rate, const char* what) {
+  if (!(rate > 0.0) || !std::isfinite(rate)) fail(std::string(what) + " must be a positive rate (Hz)");
+}
+
+void requireNonNegative(double x, const char* what) {
+  if (!(x >= 0.0) || !std::isfinite(x)) fail(std::string(what) + " must be a finite value >= 0");
+}
+
+}  // namespace
+
+Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(std::move(config)) {
+  // ---- validate the configuration before anything runs
+  nj_ = static_cast<int>(cfg_.joints.size());
+  if (nj_ == 0 || nj_ > kMaxJoints) fail("world: between 1 and 16 joints are supported");
+  if (static_cast<int>(cfg_.leds.size()) > kMaxLeds) fail("world: at most 12 motion-capture LEDs are supported");
+  if (static_cast<int>(cfg_.feet.size()) > kMaxContacts) fail("world: at most 4 feet are supported");
+  if (cfg_.stance_gains.size() != static_cast<std::size_t>(nj_) || cfg_.swing_gains.size() != static_cast<std::size_t>(nj_))
+    fail("world: torque controller gains must be given for every joint");
+  requireRate(1.0 / cfg_.servo_period, "latency.servo_period");
+  requireNonNegative(cfg_.link_delay, "latency.link_delay");
+  requireRate(cfg_.torque_rate, "torque_control.rate");
+  requireRate(cfg_.log_rate, "log.rate");
+  const SensorConfig& s = cfg_.sensors;
+  for (auto [v, n] : {std::pair{s.joint_rate, "sensors.joint_encoder.rate"}, {s.motor_rate, "sensors.motor_encoder.rate"},
+                      {s.torque_rate, "sensors.spring_torque.rate"}, {s.imu_rate, "sensors.imu.rate"},
+                      {s.mocap_rate, "sensors.mocap.rate"}, {s.contact_rate, "sensors.contact.rate"}})
+    requireRate(v, n);
+  for (auto [v, n] : {std::pair{s.joint_noise, "sensors.joint_encoder.noise"},
+                      {s.joint_velocity_noise, "sensors.joint_encoder.velocity_noise"},
+                      {s.motor_noise, "sensors.motor_encoder.noise"}, {s.torque_noise, "sensors.spring_torque.noise"},
+                      {s.gyro_noise, "sensors.imu.gyro_noise"}, {s.gyro_bias, "sensors.imu.gyro_bias"},
+                      {s.gyro_drift, "sensors.imu.gyro_drift"}, {s.accel_noise, "sensors.imu.accel_noise"},
+                      {s.imu_delay, "sensors.imu.delay"}, {s.mocap_delay, "sensors.mocap.delay"},
+                      {s.mocap_noise, "sensors.mocap.noise"}, {s.dropout_rate, "sensors.mocap.dropout_rate"},
+                      {s.dropout_duration, "sensors.mocap.dropout_duration"},
+                      {s.contact_threshold, "sensors.contact.threshold"}, {s.contact_debounce, "sensors.contact.debounce"},
+                      {cfg_.support_time, "support_time"}})
+    requireNonNegative(v, n);
+  if (!(s.occlusion_probability >= 0.0 && s.occlusion_probability <= 1.0))
+    fail("sensors.mocap.occlusion_probability must be in [0, 1]");
+  for (const auto& p : cfg_.pushes)
+    if (!(p.duration > 0.0) || !(p.start >= 0.0) || !p.force.allFinite()) fail("pushes: each push needs start >= 0, duration > 0 and a finite force");
+  // the longest delay must fit the fixed-capacity queues
+  const double longest = std::max({cfg_.link_delay + s.mocap_delay, cfg_.link_delay + s.imu_delay});
+  if (longest * std::max({s.joint_rate, s.imu_rate, s.mocap_rate, s.contact_rate}) > 60.0)
+    fail("latency: the delays are too long for the message queues (at most 60 messages in flight)");
+
+  // ---- MuJoCo model from the XML text
+  mjVFS vfs;
+  mj_defaultVFS(&vfs);
+  if (mj_addBufferVFS(&vfs, "world.xml", world_xml.data(), static_cast<int>(world_xml.size())) != 0) {
+    mj_deleteVFS(&vfs);
+    fail("world: cannot buffer the model text");
+  }
+  char err[1000] = "";
+  m_ = mj_loadXML("world.xml", &vfs, err, sizeof(err));
+  mj_deleteVFS(&vfs);
+  if (!m_) fail(std::string("world model is malformed: ") + err);
+  d_ = mj_makeData(m_);
+  const double dt = m_->opt.timestep;
+  if (cfg_.servo_period < dt * 0.999) fail("latency.servo_period must be at least the physics timestep");
+
+  torso_ = idOf(m_, mjOBJ_BODY, cfg_.torso, "body");
+  for (const auto& j : cfg_.joints) {
+    const int jid = idOf(m_, mjOBJ_JOINT, j, "joint");
+    const int rid = idOf(m_, mjOBJ_JOINT, "rotor_" + j, "rotor joint");
+    qadr_.push_back(m_->jnt_qposadr[jid]);
+    dadr_.push_back(m_->jnt_dofadr[jid]);
+    rotor_qadr_.push_back(m_->jnt_qposadr[rid]);
+    rotor_dadr_.push_back(m_->jnt_dofadr[rid]);
+    act_.push_back(idOf(m_, mjOBJ_ACTUATOR, "motor_" + j, "actuator"));
+    stiffness_.push_back(m_->tendon_stiffness[idOf(m_, mjOBJ_TENDON, "spring_" + j, "tendon")]);
+  }
+  for (const auto& l : cfg_.leds) led_site_.push_back(idOf(m_, mjOBJ_SITE, l, "site"));
+  for (const auto& f : cfg_.feet) {
+    foot_site_.push_back(idOf(m_, mjOBJ_SITE, f, "site"));
+    touch_adr_.push_back(m_->sensor_adr[idOf(m_, mjOBJ_SENSOR, "touch_" + f, "sensor")]);
+  }
+  for (const auto& g : cfg_.foot_geoms) foot_geom_.push_back(idOf(m_, mjOBJ_GEOM, g, "geom"));
+  imu_gyro_adr_ = m_->sensor_adr[idOf(m_, mjOBJ_SENSOR, "imu_gyro", "sensor")];
+  imu_accel_adr_ = m_->sensor_adr[idOf(m_, mjOBJ_SENSOR, "imu_accel", "sensor")];
+
+  dsp_.resize(static_cast<std::size_t>(nj_));
+  for (int j = 0; j < nj_; ++j) dsp_[static_cast<std::size_t>(j)].setGains(cfg_.stance_gains[static_cast<std::size_t>(j)], cfg_.swing_gains[static_cast<std::size_t>(j)]);
+  rng_.seed(cfg_.seed);
+  // the IMU's bias: the configured magnitude in a random direction (per seed)
+  Eigen::Vector3d dir(normal_(rng_), normal_(rng_), normal_(rng_));
+  gyro_bias_ = cfg_.sensors.gyro_bias * dir.normalized();
+
+  readings_.joint_position = readings_.joint_velocity = readings_.motor_position = readings_.motor_velocity =
+      readings_.spring_torque = JointVector::Zero(nj_);
+  readings_.num_leds = static_cast<int>(cfg_.leds.size());
+  readings_.num_contacts = static_cast<int>(cfg_.feet.size());
+  command_.torque = JointVector::Zero(nj_);
+  dsp_command_.torque = JointVector::Zero(nj_);
+  dsp_command_.swing = {};
+  dsp_tau_sensor_ = dsp_motor_vel_ = motor_cmd_ = JointVector::Zero(nj_);
+
+  addChannel("time", 1);
+  addChannel("base_position", 3);
+  addChannel("base_quaternion_wxyz", 4);
+  addChannel("base_velocity_world", 3);
+  addChannel("base_angular_velocity_world", 3);
+  addChannel("com_position", 3);
+  addChannel("com_velocity", 3);
+  addChannel("foot_position", 3 * static_cast<int>(cfg_.feet.size()));
+  addChannel("foot_force", 3 * static_cast<int>(cfg_.foot_geoms.size()));
+  addChannel("joint_position", nj_);
+  addChannel("motor_position", nj_);
+  addChannel("spring_torque", nj_);
+  addChannel("torque_command", nj_);
+  addChannel("torque_reference_at_joint", nj_);
+  addChannel("motor_torque", nj_);
+  addChannel("push_force", 3);
+  addChannel("gyro_measured", 3);
+  addChannel("gyro_true", 3);
+  addChannel("mocap_visible_leds", 1);
+  addChannel("contact_switch", static_cast<int>(cfg_.feet.size()));
+}
+
+Simulation::~Simulation() {
+  if (d_) mj_deleteData(d_);
+  if (m_) mj_deleteModel(m_);
+}
+
+void Simulation::addChannel(const std::string& name, int width) { log_.push_back({name, width, {}}); }
+
+double Simulation::time() const { return d_->time; }
+
+void Simulation::setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qvel) {
+  if (qpos.size() != m_->nq || qvel.size() != m_->nv)
+    fail("setState: qpos needs " + std::to_string(m_->nq) + " and qvel " + std::to_string(m_->nv) + " entries");
+  if (!qpos.allFinite() || !qvel.allFinite()) fail("setState: non-finite state");
+  mj_resetData(m_, d_);
+  for (int i = 0; i < m_->nq; ++i) d_->qpos[i] = qpos[i];
+  for (int i = 0; i < m_->nv; ++i) d_->qvel[i] = qvel[i];
+  for (int j = 0; j < nj_; ++j) {  // unloaded springs
+    d_->qpos[rotor_qadr_[j]] = d_->qpos[qadr_[j]];
+    d_->qvel[rotor_dadr_[j]] = d_->qvel[dadr_[j]];
+  }
+  mj_forward(m_, d_);
+  support_p_ = Eigen::Map<const Eigen::Vector3d>(d_->xpos + 3 * torso_);
+  support_R_ = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(d_->xmat + 9 * torso_);
+  next_joint_ = next_imu_ = next_mocap_ = next_contact_ = next_servo_ = next_log_ = d_->time;
+  sampleSensors(d_->time);
+}
+
+void Simulation::sampleSensors(double t) {
+  const SensorConfig& s = cfg_.sensors;
+  // joint-level sensors (the DSPs use their own joint's values at once; the central PC later)
+  for (int j = 0; j < nj_; ++j) {
+    dsp_tau_sensor_[j] = stiffness_[j] * (d_->qpos[rotor_qadr_[j]] - d_->qpos[qadr_[j]]) + s.torque_bias + gauss(s.torque_noise);
+    dsp_motor_vel_[j] = d_->qvel[rotor_dadr_[j]];
+  }
+  if (t >= next_joint_ - 1e-12) {
+    next_joint_ += 1.0 / s.joint_rate;
+    JointMsg msg;
+    msg.stamp = t;
+    msg.q.resize(nj_);
+    msg.dq.resize(nj_);
+    msg.qm.resize(nj_);
+    msg.dqm.resize(nj_);
+    msg.tau = dsp_tau_sensor_;
+    for (int j = 0; j < nj_; ++j) {
+      msg.q[j] = d_->qpos[qadr_[j]] + gauss(s.joint_noise);
+      msg.dq[j] = d_->qvel[dadr_[j]] + gauss(s.joint_velocity_noise);
+      msg.qm[j] = d_->qpos[rotor_qadr_[j]] + gauss(s.motor_noise);
+      msg.dqm[j] = d_->qvel[rotor_dadr_[j]];
+    }
+    joint_q_.push(t + cfg_.link_delay, msg);
+  }
+  if (t >= next_imu_ - 1e-12) {
+    const double dti = 1.0 / s.imu_rate;
+    next_imu_ += dti;
+    for (int k = 0; k < 3; ++k) gyro_bias_[k] += s.gyro_drift * std::sqrt(dti) * normal_(rng_);
+    ImuMsg msg;
+    msg.stamp = t;
+    for (int k = 0; k < 3; ++k) {
+      msg.gyro[k] = d_->sensordata[imu_gyro_adr_ + k] + gyro_bias_[k] + gauss(s.gyro_noise);
+      msg.accel[k] = d_->sensordata[imu_accel_adr_ + k] + gauss(s.accel_noise);
+    }
+    imu_q_.push(t + s.imu_delay + cfg_.link_delay, msg);
+  }
+  if (t >= next_mocap_ - 1e-12 && !led_site_.empty()) {
+    next_mocap_ += 1.0 / s.mocap_rate;
+    if (s.dropout_rate > 0 && uniform_(rng_) < s.dropout_rate / s.mocap_rate) dropout_until_ = t + s.dropout_duration;
+    if (t >= dropout_until_) {
+      MocapMsg msg;
+      msg.stamp = t;
+      msg.n = static_cast<int>(led_site_.size());
+      for (int i = 0; i < msg.n; ++i) {
+        msg.visible[i] = uniform_(rng_) >= s.occlusion_probability;
+        for (int k = 0; k < 3; ++k) msg.led[i][k] = d_->site_xpos[3 * led_site_[i] + k] + gauss(s.mocap_noise);
+        if (!msg.visible[i]) msg.led[i].setConstant(std::nan(""));  // an occluded LED is absent
+      }
+      mocap_q_.push(t + s.mocap_delay, msg);  // PhaseSpace reaches the PC over UDP, not EtherCAT
+    }
+  }
+  if (t >= next_contact_ - 1e-12 && !foot_site_.empty()) {
+    next_contact_ += 1.0 / s.contact_rate;
+    ContactMsg msg;
+    for (std::size_t c = 0; c < foot_site_.size(); ++c) {
+      const bool raw = d_->sensordata[touch_adr_[c]] > s.contact_threshold;
+      if (raw == contact_state_[c]) {
+        contact_pending_since_[c] = -1.0;
+      } else if (contact_pending_since_[c] < 0.0) {
+        contact_pending_since_[c] = t;
+      }
+      if (contact_pending_since_[c] >= 0.0 && t - contact_pending_since_[c] >= s.contact_debounce - 1e-12) {
+        contact_state_[c] = raw;
+        contact_pending_since_[c] = -1.0;
+      }
+      msg.contact[c] = contact_state_[c];
+    }
+    contact_q_.push(t + cfg_.link_delay, msg);
+  }
+}
+
+void Simulation::deliver(double t) {
+  JointMsg jm;
+  if (joint_q_.pop(t, jm)) {
+    readings_.joint_stamp = jm.stamp;
+    readings_.joint_position = jm.q;
+    readings_.joint_velocity = jm.dq;
+    readings_.motor_position = jm.qm;
+    readings_.motor_velocity = jm.dqm;
+    readings_.spring_torque = jm.tau;
+  }
+  ImuMsg im;
+  if (imu_q_.pop(t, im)) {
+    readings_.imu_stamp = im.stamp;
+    readings_.gyro = im.gyro;
+    readings_.accel = im.accel;
+  }
+  MocapMsg mm;
+  if (mocap_q_.pop(t, mm)) {
+    readings_.mocap_stamp = mm.stamp;
+    readings_.mocap_fresh = true;
+    for (int i = 0; i < mm.n; ++i) {
+      readings_.led[i] = mm.led[i];
+      readings_.led_visible[i] = mm.visible[i];
+    }
+  }
+  ContactMsg cm;
+  if (contact_q_.pop(t, cm)) readings_.contact = cm.contact;
+  CommandMsg cmd;
+  if (command_q_.pop(t, cmd)) dsp_command_ = cmd;
+}
+
+void Simulation::stepOnce() {
+  using clock = std::chrono::steady_clock;
+  const double t = d_->time;
+  deliver(t);
+  if (robot_ && t >= next_servo_ - 1e-12) {
+    next_servo_ += cfg_.servo_period;
+    const auto t0 = clock::now();
+    robot_->tick(t, readings_, command_);
+    timing_.robot += std::chrono::duration<double>(clock::now() - t0).count();
+    readings_.mocap_fresh = false;
+    CommandMsg msg;
+    msg.torque = command_.torque;
+    msg.swing = command_.swing_leg;
+    if (!msg.torque.allFinite()) msg.torque.setZero();  // the wire never carries NaN
+    command_q_.push(t + cfg_.link_delay, msg);
+  }
+  // joint torque controllers (every physics step at the default 3 kHz)
+  const double dt = m_->opt.timestep;
+  for (int j = 0; j < nj_; ++j) {
+    const double ref = dsp_command_.torque.size() == nj_ ? dsp_command_.torque[j] : 0.0;
+    double tau_m;
+    if (cfg_.ideal_torque) {
+      // ideal torque source: the spring passes the reference exactly (rotor follows the link)
+      tau_m = ref;
+    } else {
+      tau_m = dsp_[j].update(ref, dsp_tau_sensor_[j], dsp_motor_vel_[j], dsp_command_.swing[j], dt);
+    }
+    motor_cmd_[j] = tau_m;
+    d_->ctrl[act_[j]] = tau_m;
+  }
+  // external wrenches: pushes and the start-up support
+  double* xfrc = d_->xfrc_applied + 6 * torso_;
+  for (int k = 0; k < 6; ++k) xfrc[k] = 0.0;
+  for (const auto& p : cfg_.pushes)
+    if (t >= p.start && t < p.start + p.duration)
+      for (int k = 0; k < 3; ++k) xfrc[k] += p.force[k];
+  if (t < cfg_.support_time) {
+    const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
+    const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(d_->xmat + 9 * torso_);
+    double vel[6];
+    mj_objectVelocity(m_, d_, mjOBJ_BODY, torso_, vel, 0);
+    const Eigen::AngleAxisd err(support_R_ * R.transpose());
+    const Eigen::Vector3d f = 20000.0 * (support_p_ - p) - 1000.0 * Eigen::Vector3d(vel[3], vel[4], vel[5]);
+    const Eigen::Vector3d tq = 2000.0 * err.angle() * err.axis() - 100.0 * Eigen::Vector3d(vel[0], vel[1], vel[2]);
+    for (int k = 0; k < 3; ++k) { xfrc[k] += f[k]; xfrc[3 + k] += tq[k]; }
+  }
+  const auto t0 = clock::now();
+  if (cfg_.ideal_torque) {
+    // an ideal torque source applies the reference at the joint: drive through qfrc_applied and
+    // keep the rotor on the link so the spring stays unloaded
+    for (int j = 0; j < nj_; ++j) {
+      d_->ctrl[act_[j]] = 0.0;
+      d_->qfrc_applied[dadr_[j]] = motor_cmd_[j];
+      d_->qpos[rotor_qadr_[j]] = d_->qpos[qadr_[j]];
+      d_->qvel[rotor_dadr_[j]] = d_->qvel[dadr_[j]];
+    }
+  }
+  mj_step(m_, d_);
+  timing_.physics += std::chrono::duration<double>(clock::now() - t0).count();
+  sampleSensors(d_->time);
+  const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
+  if (p[2] < 0.3 || !std::isfinite(p[2])) fell_ = true;
+}
+
+void Simulation::logRow(double t) {
+  mj_subtreeVel(m_, d_);
+  auto put = [&](int ch, const double* v, int n) {
+    auto& data = log_[static_cast<std::size_t>(ch)].data;
+    data.insert(data.end(), v, v + n);
+  };
+  put(0, &t, 1);
+  put(1, d_->xpos + 3 * torso_, 3);
+  put(2, d_->xquat + 4 * torso_, 4);
+  double vel[6];
+  mj_objectVelocity(m_, d_, mjOBJ_BODY, torso_, vel, 0);
+  put(3, vel + 3, 3);
+  put(4, vel, 3);
+  put(5, d_->subtree_com + 3 * torso_, 3);
+  put(6, d_->subtree_linvel + 3 * torso_, 3);
+  for (int s : foot_site_) put(7, d_->site_xpos + 3 * s, 3);
+  // truth contact forces on each foot geom (world frame, on the robot)
+  std::vector<double>& ff = log_[8].data;
+  const std::size_t base = ff.size();
+  ff.resize(base + 3 * foot_geom_.size(), 0.0);
+  for (int i = 0; i < d_->ncon; ++i) {
+    const mjContact& con = d_->contact[i];
+    for (std::size_t g = 0; g < foot_geom_.size(); ++g) {
+      const int side = con.geom[1] == foot_geom_[g] ? 1 : (con.geom[0] == foot_geom_[g] ? 0 : -1);
+      if (side < 0) continue;
+      double f6[6];
+      mj_contactForce(m_, d_, i, f6);
+      // contact frame rows: normal, tangent 1, tangent 2; the force acts on geom[1] along +normal
+      Eigen::Vector3d fw = Eigen::Vector3d::Zero();
+      for (int r = 0; r < 3; ++r)
+        for (int k = 0; k < 3; ++k) fw[k] += con.frame[3 * r + k] * f6[r];
+      if (side == 0) fw = -fw;
+      for (int k = 0; k < 3; ++k) ff[base + 3 * g + k] += fw[k];
+    }
+  }
+  std::array<double, kMaxJoints> tmp{};
+  for (int j = 0; j < nj_; ++j) tmp[j] = d_->qpos[qadr_[j]];
+  put(9, tmp.data(), nj_);
+  for (int j = 0; j < nj_; ++j) tmp[j] = d_->qpos[rotor_qadr_[j]];
+  put(10, tmp.data(), nj_);
+  for (int j = 0; j < nj_; ++j) tmp[j] = cfg_.ideal_torque ? motor_cmd_[j] : stiffness_[j] * (d_->qpos[rotor_qadr_[j]] - d_->qpos[qadr_[j]]);
+  put(11, tmp.data(), nj_);
+  for (int j = 0; j < nj_; ++j) tmp[j] = command_.torque.size() == nj_ ? command_.torque[j] : 0.0;
+  put(12, tmp.data(), nj_);
+  for (int j = 0; j < nj_; ++j) tmp[j] = dsp_command_.torque.size() == nj_ ? dsp_command_.torque[j] : 0.0;
+  put(13, tmp.data(), nj_);
+  for (int j = 0; j < nj_; ++j) tmp[j] = motor_cmd_[j];
+  put(14, tmp.data(), nj_);
+  put(15, d_->xfrc_applied + 6 * torso_, 3);
+  put(16, readings_.gyro.data(), 3);
+  put(17, d_->sensordata + imu_gyro_adr_, 3);
+  int vis = 0;
+  for (int i = 0; i < readings_.num_leds; ++i) vis += readings_.led_visible[i] ? 1 : 0;
+  const double visd = vis;
+  put(18, &visd, 1);
+  for (std::size_t c = 0; c < foot_site_.size(); ++c) tmp[c] = readings_.contact[c] ? 1.0 : 0.0;
+  put(19, tmp.data(), static_cast<int>(foot_site_.size()));
+  if (telemetry_size_ > 0) put(20, telemetry_, telemetry_size_);
+}
+
+void Simulation::run(double duration) {
+  if (!(duration >= 0.0) || !std::isfinite(duration)) fail("run: duration must be a finite value >= 0");
+  using clock = std::chrono::steady_clock;
+  const auto w0 = clock::now();
+  const double t_end = d_->time + duration;
+  const int rows = static_cast<int>(std::ceil(duration * cfg_.log_rate)) + 2;
+  for (auto& ch : log_) ch.data.reserve(ch.data.size() + static_cast<std::size_t>(rows * ch.width));
+  const double dt = m_->opt.timestep;
+  while (d_->time < t_end - 0.5 * dt && !fell_) {
+    if (d_->time >= next_log_ - 1e-12) {
+      next_log_ += 1.0 / cfg_.log_rate;
+      const auto l0 = clock::now();
+      logRow(d_->time);
+      timing_.logging += std::chrono::duration<double>(clock::now() - l0).count();
+    }
+    stepOnce();
+  }
+  timing_.wall += std::chrono::duration<double>(clock::now() - w0).count();
+  timing_.sim_time += duration;
+}
+
+}  // namespace wbosc::sim

@@ -1,0 +1,83 @@
+#include "wbosc/behavior/stand_behavior.hpp"
+
+#include <cmath>
+
+namespace wbosc {
+
+namespace {
+const char* kNames[StandBehavior::kTelemetry] = {
+    "est_base_x", "est_base_y", "est_base_z", "est_quat_x", "est_quat_y", "est_quat_z", "est_quat_w",
+    "est_com_x", "est_com_y", "est_com_z", "des_com_x", "des_com_z",
+    "internal_force_ref", "internal_force_measured", "internal_force_predicted", "status", "released"};
+}
+
+const char* StandBehavior::telemetryName(int i) { return kNames[i]; }
+
+StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
+  RobotModelOptions mo;
+  mo.tracked_frames = {opt_.left_foot, opt_.right_foot};
+  mo.armature = opt_.armature;
+  model_ = std::make_unique<RobotModel>(opt_.urdf, mo);
+  SimpleEstimatorOptions eo;
+  eo.led_pattern = opt_.led_pattern;
+  eo.foot_frames = {model_->trackedFrameIndex(opt_.left_foot), model_->trackedFrameIndex(opt_.right_foot)};
+  eo.imu_position = opt_.imu_position;
+  estimator_ = std::make_unique<SimpleEstimator>(*model_, eo);
+  std::vector<TaskSpec> tasks = {{"com", TaskType::kCom, "", {0, 2}, 0},
+                                 {"body", TaskType::kOrientation, "", {1, 0}, 0}};
+  WboscOptions wo;
+  wo.dt = opt_.dt;
+  wo.torque_limit = opt_.torque_limit;
+  controller_ = std::make_unique<WboscController>(*model_, std::vector<ContactSpec>{{opt_.left_foot}, {opt_.right_foot}},
+                                                  tasks, wo);
+  Task& com = controller_->task(0);
+  Task& body = controller_->task(1);
+  com.kp << opt_.kp[0], opt_.kp[1];
+  com.ki << opt_.ki[0], opt_.ki[1];
+  com.kd << opt_.kd[0], opt_.kd[1];
+  body.kp << opt_.kp[2], opt_.kp[3];
+  body.ki << opt_.ki[2], opt_.ki[3];
+  body.kd << opt_.kd[2], opt_.kd[3];
+  com.integral_limit.setConstant(0.2);
+  body.integral_limit.setConstant(0.05);
+  controller_->internal_force_mode =
+      opt_.internal_force_statics ? InternalForceMode::kStatics : InternalForceMode::kUserReference;
+  controller_->internal_force_reference[0] = opt_.internal_force;
+  controller_->internal_force_gain = opt_.internal_force_gain;
+  controller_->internal_force_feedback = opt_.internal_force_feedback;
+}
+
+void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& out) noexcept {
+  out.torque.setZero(model_->numActuated());
+  for (auto& s : out.swing_leg) s = false;
+  estimator_->update(time, in, *model_);
+  Status status = Status::kNotUpdated;
+  if (estimator_->initialized() && model_->update(estimator_->q(), estimator_->v()) == Status::kOk) {
+    if (!released_ && time >= opt_.release_time) {
+      released_ = true;
+      com_des_ = model_->comPosition();
+      if (opt_.com_height > 0) com_des_[2] = opt_.com_height;
+      controller_->resetIntegrals();
+    }
+    if (released_) {
+      Task& com = controller_->task(0);
+      com.desired_position << com_des_[0], com_des_[2];
+      controller_->task(1).desired_rotation.setIdentity();
+      if (in.spring_torque.size() == model_->numActuated()) controller_->measured_joint_torque = in.spring_torque;
+      status = controller_->compute(*model_);
+      out.torque = controller_->torque();
+    }
+  }
+  const Eigen::VectorXd& q = estimator_->q();
+  telemetry_.head<7>() = q.head<7>();
+  telemetry_.segment<3>(7) = model_->updated() ? model_->comPosition() : Eigen::Vector3d::Zero();
+  telemetry_[10] = com_des_[0];
+  telemetry_[11] = com_des_[2];
+  telemetry_[12] = controller_->internal_force_reference[0];
+  telemetry_[13] = controller_->measuredInternalForces()[0];
+  telemetry_[14] = controller_->predictedInternalForces()[0];
+  telemetry_[15] = static_cast<double>(status);
+  telemetry_[16] = released_ ? 1.0 : 0.0;
+}
+
+}  // namespace wbosc

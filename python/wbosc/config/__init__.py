@@ -1,0 +1,79 @@
+"""Configuration files shipped with the package, and merging/validating user overrides.
+
+Every key of an override must exist in the defaults and have a compatible type; anything else is
+an InputError naming the key, raised before a run starts.
+"""
+from __future__ import annotations
+
+import copy
+import pathlib
+import tomllib
+
+from ..errors import InputError
+
+CONFIG_DIR = pathlib.Path(__file__).resolve().parent
+
+
+def load(name: str) -> dict:
+    with open(CONFIG_DIR / f"{name}.toml", "rb") as f:
+        return tomllib.load(f)
+
+
+def _check_type(key: str, default, value):
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise InputError(f"config key '{key}' must be true or false, got {value!r}")
+    elif isinstance(default, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"config key '{key}' must be a number, got {value!r}")
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            raise InputError(f"config key '{key}' must be a string, got {value!r}")
+    elif isinstance(default, list):
+        if not isinstance(value, list):
+            raise InputError(f"config key '{key}' must be a list, got {value!r}")
+        if default and len(value) != len(default) and not isinstance(default[0], dict):
+            raise InputError(f"config key '{key}' must have {len(default)} entries, got {len(value)}")
+        if default and isinstance(default[0], (int, float)) and not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise InputError(f"config key '{key}' must be a list of numbers")
+
+
+def merge(defaults: dict, override: dict, prefix: str = "", open_keys: tuple = ()) -> dict:
+    """defaults updated by override, recursively; unknown keys are errors (except under open_keys)."""
+    out = copy.deepcopy(defaults)
+    for key, value in override.items():
+        full = f"{prefix}{key}"
+        if key not in out:
+            if full in open_keys or prefix.rstrip(".") in open_keys:
+                out[key] = copy.deepcopy(value)
+                continue
+            known = ", ".join(sorted(out)) or "none"
+            raise InputError(f"unknown config key '{full}' (known here: {known})")
+        if isinstance(out[key], dict):
+            if not isinstance(value, dict):
+                raise InputError(f"config key '{full}' must be a table")
+            out[key] = merge(out[key], value, full + ".", open_keys)
+        else:
+            _check_type(full, out[key], value)
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def parse_set(assignments: list[str]) -> dict:
+    """['a.b=1', 'c=true'] -> {'a': {'b': 1}, 'c': True} (values parsed as TOML)."""
+    out: dict = {}
+    for item in assignments:
+        if "=" not in item:
+            raise InputError(f"--set expects key=value, got '{item}'")
+        key, raw = item.split("=", 1)
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw  # a bare word is a string
+        node = out
+        parts = key.strip().split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return out

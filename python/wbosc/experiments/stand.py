@@ -1,0 +1,160 @@
+"""``wbosc run stand``: Hume on the planarizer, standing in a fore-aft split stance on flat ground
+under dual-support WBOSC (tasks CoM x, CoM z, pitch, roll; internal force between the feet),
+with the full world: SEAs and their torque controllers, sensor noise/bias/delays, link latency.
+
+The robot is held for `support_time` (the paper: "briefly supported"), then released; pushes
+can be scheduled. The robot software sees sensor messages only.
+"""
+from __future__ import annotations
+
+import pathlib
+import time
+
+import numpy as np
+
+from .. import _core, config as config_mod
+from ..errors import InputError
+from ..models import hume
+from ..rundir import run_folder, write_metrics
+from ..sim import world as world_mod
+
+DEFAULTS = {
+    "duration": 5.0,
+    "support_time": 0.3,           # s the torso is held (the controller runs from release_time)
+    "release_time": 0.01,          # s: after the first motion-capture frames
+    "split": 0.3,                  # m, left foot ahead of the right
+    "com_height_offset": 0.0,
+    "internal_force": 30.0,        # N, pushing the feet apart
+    "internal_force_gain": 1.0,
+    "internal_force_feedback": True,
+    "kp": [100.0, 270.0, 200.0, 210.0],   # CoM x, CoM z, pitch, roll (Table I for z, pitch, roll)
+    "ki": [5.0, 20.0, 20.0, 35.0],
+    "kd": [20.0, 10.0, 15.0, 10.0],
+    "torque_limit": [50.0, 150.0, 150.0, 50.0, 150.0, 150.0],
+}
+
+
+def make_robot(info, params, release_time):
+    opt = _core.StandOptions()
+    opt.urdf = str(info.urdf)
+    opt.armature = info.armature
+    model = info.robot_model(tracked_frames=list(info.metadata["torso_leds"]))
+    q0 = model.neutral_configuration()
+    model.update(q0, np.zeros(model.nv))
+    opt.led_pattern = [model.frame_position(n) for n in info.metadata["torso_leds"]]
+    opt.kp, opt.ki, opt.kd = (np.asarray(params[k], dtype=float) for k in ("kp", "ki", "kd"))
+    opt.internal_force = params["internal_force"]
+    opt.internal_force_gain = params["internal_force_gain"]
+    opt.internal_force_feedback = params["internal_force_feedback"]
+    opt.torque_limit = np.asarray(params["torque_limit"], dtype=float)
+    opt.release_time = release_time
+    return _core.StandBehavior(opt)
+
+
+def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dict | None = None,
+             params: dict | None = None):
+    """Run the closed loop; returns (log dict, timing dict, fell, cfg)."""
+    p = dict(DEFAULTS, **(params or {}))
+    duration = p["duration"] if duration is None else float(duration)
+    if not np.isfinite(duration) or duration <= 0:
+        raise InputError(f"--duration must be a positive number of seconds, got {duration}")
+    cfg = config_mod.merge(world_mod.default_world_config(), {"planarizer": {"enabled": True}})
+    if world:
+        cfg = config_mod.merge(cfg, world)
+    world_mod.validate_world_config(cfg)
+    info = hume()
+    q0 = world_mod.split_stance_pose(info, p["split"], p["com_height_offset"])
+    q0[2] += info.metadata["foot_sphere_radius"] + 0.002  # sphere bottoms just above the floor
+    xml = world_mod.world_xml_for(cfg, info, q0)
+    sc = world_mod.sim_config(cfg, info, seed, pushes=pushes, support_time=p["support_time"])
+    try:
+        sim = _core.Simulation(xml, sc)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    qpos, qvel = world_mod.initial_mujoco_state(xml, info, q0, planarizer=cfg["planarizer"]["enabled"])
+    sim.set_state(qpos, qvel)
+    robot = make_robot(info, p, release_time=p["release_time"])
+    sim.set_stand_robot(robot)
+    sim.run(duration)
+    log = sim.log()
+    tele = log.pop("telemetry")
+    for i, name in enumerate(_core.StandBehavior.telemetry_names):
+        log[f"robot_{name}"] = tele[:, i]
+    return log, sim.timing, sim.fell, cfg
+
+
+def metrics_from_log(log, timing, fell, support_time):
+    t = log["time"][:, 0]
+    after = t >= support_time + 0.2
+    quat = log["base_quaternion_wxyz"]
+    # orientation error: angle of the torso rotation from upright
+    ang = 2 * np.arccos(np.clip(np.abs(quat[:, 0]), 0, 1))
+    com = log["com_position"]
+    des_z = log["robot_des_com_z"]
+    des_x = log["robot_des_com_x"]
+    feet = log["foot_position"]
+    rel = after & (log["robot_released"] > 0.5)
+    slip = 0.0
+    if rel.any():
+        f0 = feet[np.argmax(rel)]
+        slip = float(np.max(np.linalg.norm((feet[rel] - f0).reshape(-1, 2, 3)[:, :, :2], axis=2)))
+    f_meas, f_ref = log["robot_internal_force_measured"], log["robot_internal_force_ref"]
+    return {
+        "fell": bool(fell),
+        "duration_s": float(t[-1]) if len(t) else 0.0,
+        "real_time_factor": float(timing["sim_time"] / max(timing["wall"], 1e-9)),
+        "max_orientation_error_rad": float(ang[after].max()) if after.any() else None,
+        "com_height_error_rms_m": float(np.sqrt(np.mean((com[rel, 2] - des_z[rel]) ** 2))) if rel.any() else None,
+        "com_x_error_rms_m": float(np.sqrt(np.mean((com[rel, 0] - des_x[rel]) ** 2))) if rel.any() else None,
+        "foot_slip_max_m": slip,
+        "internal_force_reference_n": float(f_ref[-1]),
+        "internal_force_measured_mean_n": float(f_meas[rel].mean()) if rel.any() else None,
+        "planarizer_out_of_plane_max_m": float(np.abs(log["base_position"][:, 1] - log["base_position"][0, 1]).max()),
+        "time_share_physics": float(timing["physics"] / max(timing["wall"], 1e-9)),
+        "time_share_robot": float(timing["robot"] / max(timing["wall"], 1e-9)),
+        "time_share_logging": float(timing["logging"] / max(timing["wall"], 1e-9)),
+        "truth_used_by_robot": False,
+    }
+
+
+def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, pushes=(),
+        **_ignored) -> dict:
+    log, timing, fell, cfg = simulate(seed=seed, duration=duration, pushes=pushes)
+    metrics = dict(experiment="stand", seed=seed, **metrics_from_log(log, timing, fell, DEFAULTS["support_time"]))
+    with run_folder(out) as tmp:
+        np.savez_compressed(tmp / "log.npz", **log)
+        write_metrics(tmp, metrics)
+        (tmp / "plots").mkdir()
+        plot(log, tmp / "plots" / "stand.png")
+    return metrics
+
+
+def plot(log, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = log["time"][:, 0]
+    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    ax[0].plot(t, log["com_position"][:, 0], label="CoM x (truth)")
+    ax[0].plot(t, log["robot_des_com_x"], "--", label="CoM x set point")
+    ax[0].plot(t, log["com_position"][:, 2], label="CoM z (truth)")
+    ax[0].plot(t, log["robot_des_com_z"], "--", label="CoM z set point")
+    ax[0].set_ylabel("m")
+    ax[0].legend(fontsize=7)
+    quat = log["base_quaternion_wxyz"]
+    ax[1].plot(t, 2 * np.arccos(np.clip(np.abs(quat[:, 0]), 0, 1)), label="torso tilt (truth)")
+    ax[1].set_ylabel("rad")
+    ax[1].legend(fontsize=7)
+    ax[2].plot(t, log["spring_torque"], lw=0.8)
+    ax[2].set_ylabel("spring torque [N m]")
+    ax[3].plot(t, log["robot_internal_force_ref"], "--", label="F_int ref")
+    ax[3].plot(t, log["robot_internal_force_measured"], label="F_int measured")
+    ax[3].plot(t, np.linalg.norm(log["push_force"], axis=1), label="push |F|")
+    ax[3].set_ylabel("N")
+    ax[3].set_xlabel("time [s]")
+    ax[3].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

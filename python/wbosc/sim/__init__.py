@@ -1,0 +1,1 @@
+"""The simulated world (world side): MuJoCo model building, configuration, and the closed loop."""

@@ -1,0 +1,143 @@
+"""Configure and run the closed loop: world configuration (TOML) -> C++ Simulation."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import _core, config as config_mod, conventions
+from ..errors import InputError
+from ..models import hume
+from .world_model import build_world_xml
+
+
+def default_world_config() -> dict:
+    return config_mod.load("world")
+
+
+def validate_world_config(cfg: dict) -> None:
+    """Physical sanity, before anything runs (the C++ side checks rates and delays again)."""
+    sea = cfg["sea"]
+    for key in ("spring_stiffness", "rotor_inertia"):
+        if any(not (x > 0) for x in sea[key]):
+            raise InputError(f"sea.{key} must be positive for every joint, got {sea[key]}")
+    for key in ("rotor_damping", "rotor_friction", "spring_damping"):
+        if any(not (x >= 0) for x in sea[key]):
+            raise InputError(f"sea.{key} must be >= 0 for every joint, got {sea[key]}")
+    if any(not (x > 0) for x in sea["motor_torque_limit"]):
+        raise InputError("sea.motor_torque_limit must be positive")
+    if not cfg["physics"]["timestep"] > 0:
+        raise InputError("physics.timestep must be positive")
+    if not cfg["physics"]["friction"] > 0:
+        raise InputError("physics.friction must be positive")
+    lat = cfg["latency"]
+    if lat["link_delay"] < 0:
+        raise InputError(f"latency.link_delay must be >= 0, got {lat['link_delay']}")
+    if not lat["servo_period"] > 0:
+        raise InputError("latency.servo_period must be positive")
+    for name, sensor in cfg["sensors"].items():
+        for k, v in sensor.items():
+            if k in ("rate",) and not v > 0:
+                raise InputError(f"sensors.{name}.{k} must be positive, got {v}")
+            if k not in ("rate", "bias") and v < 0:
+                raise InputError(f"sensors.{name}.{k} must be >= 0, got {v}")
+    if not 0 <= cfg["sensors"]["mocap"]["occlusion_probability"] <= 1:
+        raise InputError("sensors.mocap.occlusion_probability must be in [0, 1]")
+    t = cfg["terrain"]
+    if t["type"] not in ("flat", "wedges", "platform"):
+        raise InputError(f"terrain.type '{t['type']}' is unknown (known: flat, wedges, platform)")
+    if not 0 < t["wedge_angle_deg"] < 80:
+        raise InputError("terrain.wedge_angle_deg must be in (0, 80)")
+    if cfg["planarizer"]["linkage_mass"] < 0:
+        raise InputError("planarizer.linkage_mass must be >= 0")
+
+
+def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0) -> _core.SimConfig:
+    sc = _core.SimConfig()
+    sc.joints = list(info.metadata["actuated_joints"])
+    sc.leds = list(info.metadata["torso_leds"])
+    sc.feet = ["lfoot", "rfoot"]
+    sc.foot_geoms = ["lfoot_sphere", "rfoot_sphere"]
+    lat, tc, s = cfg["latency"], cfg["torque_control"], cfg["sensors"]
+    sc.servo_period = lat["servo_period"]
+    sc.link_delay = lat["link_delay"]
+    sc.torque_rate = tc["rate"]
+    sc.stance_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"])
+                       for kp, ki, kd in zip(tc["stance_kp"], tc["stance_ki"], tc["kd_motor"])]
+    sc.swing_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"])
+                      for kp, ki, kd in zip(tc["swing_kp"], tc["swing_ki"], tc["kd_motor"])]
+    sens = _core.SensorConfig()
+    je, me, st, imu, mc, ct = (s["joint_encoder"], s["motor_encoder"], s["spring_torque"], s["imu"], s["mocap"],
+                               s["contact"])
+    sens.joint_rate, sens.joint_noise, sens.joint_velocity_noise = je["rate"], je["noise"], je["velocity_noise"]
+    sens.motor_rate, sens.motor_noise = me["rate"], me["noise"]
+    sens.torque_rate, sens.torque_noise, sens.torque_bias = st["rate"], st["noise"], st["bias"]
+    sens.imu_rate, sens.gyro_noise, sens.gyro_bias = imu["rate"], imu["gyro_noise"], imu["gyro_bias"]
+    sens.gyro_drift, sens.accel_noise, sens.imu_delay = imu["gyro_drift"], imu["accel_noise"], imu["delay"]
+    sens.mocap_rate, sens.mocap_delay, sens.mocap_noise = mc["rate"], mc["delay"], mc["noise"]
+    sens.occlusion_probability, sens.dropout_rate = mc["occlusion_probability"], mc["dropout_rate"]
+    sens.dropout_duration = mc["dropout_duration"]
+    sens.contact_rate, sens.contact_threshold, sens.contact_debounce = ct["rate"], ct["threshold"], ct["debounce"]
+    sc.sensors = sens
+    sc.pushes = [_core.Push(p["start"], p["duration"], np.asarray(p["force"], dtype=float)) for p in pushes]
+    sc.support_time = support_time
+    sc.log_rate = cfg["log"]["rate"]
+    sc.seed = int(seed)
+    return sc
+
+
+def split_stance_pose(info, split: float, com_height_offset: float = 0.0):
+    """Pinocchio q with the left foot `split` m ahead of the right (fore-aft split stance), both
+    feet on z = 0, torso upright: solved by a few Gauss-Newton steps on the leg kinematics."""
+    model = info.robot_model()
+    q = model.neutral_configuration()
+    q[7:] = info.metadata["crouched_pose"]
+    q[2] = 0.8
+    targets = {"lfoot": np.array([split / 2, 0.1397, 0.0]), "rfoot": np.array([-split / 2, -0.1397, 0.0])}
+    # base z is the unknown that puts the feet on the ground; solve joints for the foot x, z (and y)
+    for _ in range(50):
+        model.update(q, np.zeros(model.nv))
+        err, rows = [], []
+        for f, p in targets.items():
+            e = p - model.frame_position(f)
+            e[2] += 0.0
+            err.append(e)
+            J = model.frame_jacobian(f)[:3]
+            rows.append(np.hstack([J[:, 2:3], J[:, 6:]]))  # unknowns: base z and the joints
+        e = np.concatenate(err)
+        if np.linalg.norm(e) < 1e-10:
+            break
+        dx = np.linalg.lstsq(np.vstack(rows), e, rcond=None)[0]
+        q[2] += dx[0]
+        q[7:] += dx[1:]
+    q[2] += com_height_offset
+    return q
+
+
+def initial_mujoco_state(world_xml: str, info, q_pin: np.ndarray, planarizer: bool):
+    """MuJoCo qpos/qvel of the world model for a Pinocchio configuration (set by joint name;
+    rotors at their link angles). With the planarizer the base must be upright, and the carriage
+    starts at the torso's position (the world model was built with that start height)."""
+    import mujoco
+
+    m = mujoco.MjModel.from_xml_string(world_xml)
+    qpos = m.qpos0.copy()
+
+    def put(name, value):
+        qpos[m.jnt_qposadr[m.joint(name).id]] = value
+
+    if planarizer:
+        put("planar_x", q_pin[0])
+        put("planar_z", 0.0)
+    else:
+        adr = m.jnt_qposadr[m.joint("base").id]
+        qpos[adr:adr + 7] = conventions.pinocchio_to_mujoco_configuration(q_pin[:7].copy())
+    for name, value in zip(info.metadata["actuated_joints"], q_pin[7:]):
+        put(name, value)
+        put(f"rotor_{name}", value)
+    return qpos, np.zeros(m.nv)
+
+
+def world_xml_for(cfg: dict, info, q_pin: np.ndarray) -> str:
+    return build_world_xml(str(info.mjcf), list(info.metadata["actuated_joints"]), cfg,
+                           start_base_height=float(q_pin[2]))

@@ -1,0 +1,120 @@
+"""Build the world's MuJoCo model (MJCF text) from the robot's MJCF and a world configuration.
+
+Adds to ``models/hume/hume.xml``: series elastic actuators (a rotor DOF per joint behind a
+tendon spring, motor torque on the rotor, rotor damping and Coulomb friction/stiction through
+MuJoCo's frictionloss), the terrain, the planarizer with its sliding linkage, IMU and contact
+sensors, and the physics timestep. The reflected rotor inertia, which the controller's model
+carries as armature, becomes the rotor's own inertia behind the spring.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+from ..errors import InputError
+
+TERRAINS = ("flat", "wedges", "platform")
+
+
+def _f(x) -> str:
+    return repr(float(x))
+
+
+def _vec(v) -> str:
+    return " ".join(_f(x) for x in v)
+
+
+def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_base_height: float = 1.0) -> str:
+    root = ET.parse(robot_xml_path).getroot()
+    physics, terrain, sea, planar = cfg["physics"], cfg["terrain"], cfg["sea"], cfg["planarizer"]
+    option = root.find("option")
+    option.set("timestep", _f(physics["timestep"]))
+    # Elliptic friction cones with impratio 10 make MuJoCo's soft friction stiff: with the
+    # default pyramidal cones a loaded point foot creeps by centimetres per second.
+    option.set("cone", "elliptic")
+    option.set("impratio", "10")
+    # and a few no-slip iterations remove the remaining creep (about 1 mm/s under a standing load)
+    option.set("noslip_iterations", str(int(physics.get("noslip_iterations", 2))))
+    world = root.find("worldbody")
+    bodies = {b.get("name"): b for b in root.iter("body")}
+    parent_of = {c.get("name"): p for p in root.iter("body") for c in p.findall("body")}
+
+    # ---- terrain
+    floor = world.find("geom[@name='floor']")
+    mu = physics["friction"]
+    floor.set("friction", f"{_f(mu)} 0.005 0.0001")
+    kind = terrain["type"]
+    if kind not in TERRAINS:
+        raise InputError(f"terrain.type '{kind}' is unknown (known: {', '.join(TERRAINS)})")
+    if kind == "wedges":
+        angle = math.radians(terrain["wedge_angle_deg"])
+        gap = terrain["wedge_gap"]
+        half = 0.6
+        floor.set("pos", "0 0 -0.5")  # ground far below: the robot stands on the panels
+        for sign, name in ((1.0, "wedge_front"), (-1.0, "wedge_rear")):
+            # the front panel rises toward +x (normal leans back toward the robot), the rear mirrors it
+            cx = sign * (gap / 2 + half * math.cos(angle))
+            cz = half * math.sin(angle)
+            pitch = -sign * angle
+            ET.SubElement(world, "geom", name=name, type="box", size=f"{_f(half)} 0.5 0.01",
+                          pos=f"{_f(cx)} 0 {_f(cz - 0.01 / math.cos(angle))}",
+                          euler=f"0 {_f(pitch)} 0", friction=f"{_f(mu)} 0.005 0.0001",
+                          contype="1", conaffinity="1", rgba="0.6 0.5 0.4 1")
+    elif kind == "platform":
+        h, x0, length = terrain["platform_height"], terrain["platform_start"], terrain["platform_length"]
+        ET.SubElement(world, "geom", name="platform", type="box", size=f"{_f(length / 2)} 1.0 {_f(h / 2)}",
+                      pos=f"{_f(x0 + length / 2)} 0 {_f(h / 2)}", friction=f"{_f(mu)} 0.005 0.0001",
+                      contype="1", conaffinity="1", rgba="0.5 0.5 0.55 1")
+
+    # ---- base: free joint, or the planarizer (x, z slides carrying the linkage mass; pitch; flexible roll)
+    torso = bodies["torso"]
+    torso.set("pos", f"0 0 {_f(start_base_height)}")
+    if planar["enabled"]:
+        free = torso.find("freejoint")
+        torso.remove(free)
+        world.remove(torso)
+        carriage = ET.SubElement(world, "body", name="planarizer_carriage", pos=f"0 0 {_f(start_base_height)}")
+        ET.SubElement(carriage, "joint", name="planar_x", type="slide", axis="1 0 0")
+        ET.SubElement(carriage, "joint", name="planar_z", type="slide", axis="0 0 1")
+        m = planar["linkage_mass"]
+        ET.SubElement(carriage, "inertial", pos="-0.25 0 0.2", mass=_f(max(m, 1e-6)), diaginertia="0.01 0.01 0.01")
+        ET.SubElement(carriage, "geom", type="capsule", fromto="-0.25 0 0.2 -0.6 0 0.2", size="0.02",
+                      rgba="0.3 0.3 0.3 1")
+        torso.set("pos", "0 0 0")
+        carriage.append(torso)
+        pitch = ET.Element("joint", name="planar_pitch", type="hinge", axis="0 1 0")
+        roll = ET.Element("joint", name="planar_roll", type="hinge", axis="1 0 0",
+                          stiffness=_f(planar["roll_stiffness"]), damping=_f(planar["roll_damping"]))
+        torso.insert(0, roll)
+        torso.insert(0, pitch)
+
+    # ---- SEAs: a rotor body per joint in the joint's parent body, coupled by a tendon spring
+    tendon = ET.SubElement(root, "tendon")
+    actuator = root.find("actuator")
+    if actuator is None:
+        actuator = ET.SubElement(root, "actuator")
+    for i, jname in enumerate(joints):
+        joint = next(j for j in root.iter("joint") if j.get("name") == jname)
+        child = next(b for b in root.iter("body") if joint in list(b))
+        parent = parent_of[child.get("name")]
+        joint.set("armature", "0")  # the rotor's inertia now sits behind the spring
+        rotor = ET.SubElement(parent, "body", name=f"rotor_{jname}", pos=child.get("pos", "0 0 0"))
+        ET.SubElement(rotor, "inertial", pos="0 0 0", mass="1e-6", diaginertia="1e-9 1e-9 1e-9")
+        ET.SubElement(rotor, "joint", name=f"rotor_{jname}", type="hinge", axis=joint.get("axis"),
+                      armature=_f(sea["rotor_inertia"][i]), damping=_f(sea["rotor_damping"][i]),
+                      frictionloss=_f(sea["rotor_friction"][i]))
+        spring = ET.SubElement(tendon, "fixed", name=f"spring_{jname}", stiffness=_f(sea["spring_stiffness"][i]),
+                               damping=_f(sea["spring_damping"][i]), springlength="0")
+        ET.SubElement(spring, "joint", joint=f"rotor_{jname}", coef="1")
+        ET.SubElement(spring, "joint", joint=jname, coef="-1")
+        lim = sea["motor_torque_limit"][i]
+        ET.SubElement(actuator, "motor", name=f"motor_{jname}", joint=f"rotor_{jname}", gear="1",
+                      ctrllimited="true", ctrlrange=f"{_f(-lim)} {_f(lim)}")
+
+    # ---- sensors the world samples (noise, rates and delays are added by the C++ sensor models)
+    sensor = ET.SubElement(root, "sensor")
+    ET.SubElement(sensor, "gyro", name="imu_gyro", site="imu")
+    ET.SubElement(sensor, "accelerometer", name="imu_accel", site="imu")
+    for foot in ("lfoot", "rfoot"):
+        ET.SubElement(sensor, "touch", name=f"touch_{foot}", site=foot)
+    return ET.tostring(root, encoding="unicode")
