@@ -20,11 +20,17 @@ def test_info_hume():
 
 def test_bench_json(tmp_path):
     path = tmp_path / "b.json"
-    r = run_cli("bench", "--samples", "50", "--json", str(path))
+    r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--json", str(path))
     assert r.returncode == 0, r.stderr
     records = json.loads(path.read_text())
     names = {rec["name"] for rec in records}
     assert {"model.update", "model.update.python", "model.update.mass_matrix"} <= names
+    loops = {rec["name"]: rec for rec in records if "real_time_factor" in rec}
+    assert set(loops) == {"loop.stand", "loop.physics_only"}
+    assert all(rec["real_time_factor"] > 0 for rec in loops.values())
+    assert {"wbosc.tick.dual", "wbosc.tick.single", "dynamics.floor.dual"} <= names
     for rec in records:
+        if "real_time_factor" in rec:
+            continue
         assert set(rec) >= {"name", "median_us", "p95_us", "max_us", "build_type"}
         assert 0 < rec["median_us"] <= rec["p95_us"] <= rec["max_us"]

@@ -4,6 +4,8 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
+#include <array>
 #include <string>
 #include <vector>
 
@@ -17,7 +19,43 @@ using namespace nb::literals;
 
 namespace {
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-}
+
+// A robot that commands a fixed torque and records what it receives (for sensor tests).
+class RecordingRobot : public wbosc::RobotSoftware {
+ public:
+  explicit RecordingRobot(int joints, int capacity) : torque_(Eigen::VectorXd::Zero(joints)) { rows_.reserve(capacity); }
+  void tick(double time, const wbosc::SensorReadings& in, wbosc::RobotCommand& out) noexcept override {
+    out.torque = torque_;
+    for (auto& s : out.swing_leg) s = swing_;
+    if (rows_.size() == rows_.capacity()) return;
+    Row r{};
+    r[0] = time;
+    r[1] = in.joint_stamp;
+    r[2] = in.imu_stamp;
+    r[3] = in.mocap_stamp;
+    r[4] = in.mocap_fresh ? 1.0 : 0.0;
+    int vis = 0, nan_hidden = 0;
+    for (int i = 0; i < in.num_leds; ++i) {
+      vis += in.led_visible[i];
+      nan_hidden += (!in.led_visible[i] && !in.led[i].allFinite());
+    }
+    r[5] = vis;
+    r[6] = nan_hidden;
+    for (int k = 0; k < 3; ++k) r[7 + k] = in.gyro[k];
+    for (int k = 0; k < 3; ++k) r[10 + k] = in.accel[k];
+    for (int j = 0; j < std::min<int>(6, in.joint_position.size()); ++j) r[13 + j] = in.joint_position[j];
+    for (int j = 0; j < std::min<int>(6, in.spring_torque.size()); ++j) r[19 + j] = in.spring_torque[j];
+    for (int c = 0; c < std::min(2, in.num_contacts); ++c) r[25 + c] = in.contact[c];
+    for (int k = 0; k < 3; ++k) r[27 + k] = in.num_leds > 0 ? in.led[0][k] : 0.0;
+    rows_.push_back(r);
+  }
+  static constexpr int kCols = 30;
+  using Row = std::array<double, kCols>;
+  std::vector<Row> rows_;
+  Eigen::VectorXd torque_;
+  bool swing_ = false;
+};
+}  // namespace
 
 void bindSim(nb::module_& mod) {
   using wbosc::JointTorqueGains;
@@ -90,6 +128,24 @@ void bindSim(nb::module_& mod) {
         return out;
       });
 
+  nb::class_<RecordingRobot>(mod, "RecordingRobot",
+                             "Test robot software: commands `torque`, records what it receives each tick.")
+      .def(nb::init<int, int>(), "joints"_a, "capacity"_a = 100000)
+      .def_rw("torque", &RecordingRobot::torque_)
+      .def_rw("swing", &RecordingRobot::swing_)
+      .def_prop_ro_static("columns", [](nb::handle) {
+        return std::vector<std::string>{"time", "joint_stamp", "imu_stamp", "mocap_stamp", "mocap_fresh", "visible_leds",
+                                        "hidden_leds_absent", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y",
+                                        "accel_z", "q0", "q1", "q2", "q3", "q4", "q5", "tau0", "tau1", "tau2", "tau3",
+                                        "tau4", "tau5", "contact0", "contact1", "led0_x", "led0_y", "led0_z"};
+      })
+      .def("rows", [](const RecordingRobot& r) {
+        RowMatrix m(static_cast<Eigen::Index>(r.rows_.size()), RecordingRobot::kCols);
+        for (std::size_t i = 0; i < r.rows_.size(); ++i)
+          for (int k = 0; k < RecordingRobot::kCols; ++k) m(static_cast<Eigen::Index>(i), k) = r.rows_[i][k];
+        return m;
+      });
+
   nb::class_<s::Simulation>(mod, "Simulation", "The simulated world and the closed loop (see simulation.hpp).")
       .def(nb::init<const std::string&, s::SimConfig>(), "world_xml"_a, "config"_a)
       .def("set_state", &s::Simulation::setState, "qpos"_a, "qvel"_a)
@@ -100,7 +156,10 @@ void bindSim(nb::module_& mod) {
             sim.setTelemetrySource(robot.telemetry().data(), StandBehavior::kTelemetry);
           },
           "robot"_a, nb::keep_alive<1, 2>())
+      .def("set_recording_robot", [](s::Simulation& sim, RecordingRobot& robot) { sim.setRobot(&robot); }, "robot"_a,
+           nb::keep_alive<1, 2>())
       .def("run", &s::Simulation::run, "duration"_a, nb::call_guard<nb::gil_scoped_release>())
+      .def("run_physics_only", &s::Simulation::runPhysicsOnly, "duration"_a, nb::call_guard<nb::gil_scoped_release>())
       .def_prop_ro("time", &s::Simulation::time)
       .def_prop_ro("fell", &s::Simulation::fell)
       .def_prop_ro("timing",

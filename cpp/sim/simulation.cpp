@@ -163,7 +163,7 @@ void Simulation::setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qv
   mj_forward(m_, d_);
   support_p_ = Eigen::Map<const Eigen::Vector3d>(d_->xpos + 3 * torso_);
   support_R_ = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(d_->xmat + 9 * torso_);
-  next_joint_ = next_imu_ = next_mocap_ = next_contact_ = next_servo_ = next_log_ = d_->time;
+  next_joint_ = next_imu_ = next_mocap_ = next_contact_ = next_servo_ = next_log_ = next_dsp_ = d_->time;
   sampleSensors(d_->time);
 }
 
@@ -285,9 +285,12 @@ void Simulation::stepOnce() {
     if (!msg.torque.allFinite()) msg.torque.setZero();  // the wire never carries NaN
     command_q_.push(t + cfg_.link_delay, msg);
   }
-  // joint torque controllers (every physics step at the default 3 kHz)
-  const double dt = m_->opt.timestep;
-  for (int j = 0; j < nj_; ++j) {
+  // joint torque controllers, at their own rate (3 kHz: every physics step by default); between
+  // DSP periods the motor command is held
+  const bool dsp_tick = t >= next_dsp_ - 1e-12;
+  if (dsp_tick) next_dsp_ += 1.0 / cfg_.torque_rate;
+  const double dt = 1.0 / cfg_.torque_rate;
+  for (int j = 0; j < nj_ && dsp_tick; ++j) {
     const double ref = dsp_command_.torque.size() == nj_ ? dsp_command_.torque[j] : 0.0;
     double tau_m;
     if (cfg_.ideal_torque) {
@@ -393,10 +396,20 @@ void Simulation::logRow(double t) {
   if (telemetry_size_ > 0) put(20, telemetry_, telemetry_size_);
 }
 
+double Simulation::runPhysicsOnly(double duration) {
+  using clock = std::chrono::steady_clock;
+  const auto w0 = clock::now();
+  const double t_end = d_->time + duration;
+  const double dt = m_->opt.timestep;
+  while (d_->time < t_end - 0.5 * dt) mj_step(m_, d_);
+  return std::chrono::duration<double>(clock::now() - w0).count();
+}
+
 void Simulation::run(double duration) {
   if (!(duration >= 0.0) || !std::isfinite(duration)) fail("run: duration must be a finite value >= 0");
   using clock = std::chrono::steady_clock;
   const auto w0 = clock::now();
+  const double t_start = d_->time;
   const double t_end = d_->time + duration;
   const int rows = static_cast<int>(std::ceil(duration * cfg_.log_rate)) + 2;
   for (auto& ch : log_) ch.data.reserve(ch.data.size() + static_cast<std::size_t>(rows * ch.width));
@@ -411,7 +424,7 @@ void Simulation::run(double duration) {
     stepOnce();
   }
   timing_.wall += std::chrono::duration<double>(clock::now() - w0).count();
-  timing_.sim_time += duration;
+  timing_.sim_time += d_->time - t_start;
 }
 
 }  // namespace wbosc::sim

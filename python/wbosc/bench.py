@@ -93,13 +93,44 @@ def bench_ticks(samples: int) -> list[dict]:
     return records
 
 
-def run(samples: int = 5000) -> list[dict]:
-    return bench_model(samples) + bench_ticks(samples)
+def bench_loop(duration: float = 5.0, repeats: int = 3) -> list[dict]:
+    """Closed-loop real-time factor of `stand` (full pipeline) and of the same world stepping
+    with no robot software, in the same run; medians over `repeats` runs."""
+    from .experiments import stand
+    from .sim import world as world_mod
+    from . import config as config_mod
+
+    full, physics, shares = [], [], []
+    for r in range(repeats):
+        log, timing, fell, cfg = stand.simulate(seed=r, duration=duration)
+        full.append(timing["sim_time"] / timing["wall"])
+        shares.append((timing["physics"] / timing["wall"], timing["robot"] / timing["wall"],
+                       timing["logging"] / timing["wall"]))
+        info = hume()
+        q0 = stand.start_pose(info, stand.DEFAULTS)
+        sim = world_mod.make_simulation(cfg, info, q0, seed=r, support_time=duration)
+        physics.append(duration / sim.run_physics_only(duration))
+    share = np.median(np.array(shares), axis=0)
+    rec_full = {"name": "loop.stand", "real_time_factor": float(np.median(full)), "build_type": _core.build_type,
+                "share_physics": float(share[0]), "share_robot_software": float(share[1]),
+                "share_logging": float(share[2]), "duration_s": duration, "repeats": repeats,
+                "ratio_to_physics_only": float(np.median(full) / np.median(physics))}
+    rec_phys = {"name": "loop.physics_only", "real_time_factor": float(np.median(physics)),
+                "build_type": _core.build_type, "duration_s": duration, "repeats": repeats}
+    return [rec_full, rec_phys]
+
+
+def run(samples: int = 5000, loop_duration: float = 5.0) -> list[dict]:
+    return bench_model(samples) + bench_ticks(samples) + bench_loop(loop_duration)
 
 
 def format_table(records: list[dict]) -> str:
     lines = [f"{'name':34s} {'median_us':>10s} {'p95_us':>10s} {'max_us':>10s}  build    source"]
     for r in records:
+        if "real_time_factor" in r:
+            extra = "".join(f"  {k}={v:.3f}" for k, v in r.items() if k.startswith(("share", "ratio")))
+            lines.append(f"{r['name']:34s} real-time factor {r['real_time_factor']:7.1f}  {r['build_type']}{extra}")
+            continue
         lines.append(f"{r['name']:34s} {r['median_us']:10.3f} {r['p95_us']:10.3f} {r['max_us']:10.1f}  "
                      f"{r['build_type']:8s} {r['source']}")
     return "\n".join(lines)

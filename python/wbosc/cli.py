@@ -22,13 +22,26 @@ def _cmd_run(args) -> int:
 
     if args.experiment not in EXPERIMENTS:
         raise InputError(f"unknown experiment '{args.experiment}' (known: {', '.join(sorted(EXPERIMENTS))})")
+    from . import config as config_mod
+
     out = pathlib.Path(args.out) if args.out else pathlib.Path("runs") / args.experiment
+    world = config_mod.parse_set(args.set) if args.set else None
+    pushes = [_parse_push(p) for p in args.push]
     metrics = EXPERIMENTS[args.experiment].run(out=out, seed=args.seed, duration=args.duration,
-                                               video=not args.no_video, quiet=args.quiet)
+                                               video=not args.no_video, quiet=args.quiet, world=world,
+                                               pushes=pushes)
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
     print(f"run folder: {out.resolve()}")
     return 0
+
+
+def _parse_push(text: str) -> dict:
+    try:
+        start, duration, fx, fy, fz = (float(x) for x in text.split(","))
+    except ValueError:
+        raise InputError(f"--push expects START,DURATION,FX,FY,FZ (s, s, N), got '{text}'") from None
+    return {"start": start, "duration": duration, "force": [fx, fy, fz]}
 
 
 def _cmd_bench(args) -> int:
@@ -36,7 +49,9 @@ def _cmd_bench(args) -> int:
 
     if args.samples < 10:
         raise InputError(f"--samples must be at least 10, got {args.samples}")
-    records = bench.run(samples=args.samples)
+    if not args.loop_duration > 0:
+        raise InputError(f"--loop-duration must be positive, got {args.loop_duration}")
+    records = bench.run(samples=args.samples, loop_duration=args.loop_duration)
     print(bench.format_table(records))
     if args.json:
         bench.write_json(records, args.json)
@@ -60,11 +75,16 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--out", default=None, help="run folder (default runs/EXPERIMENT)")
     pr.add_argument("--no-video", action="store_true", help="skip the video")
     pr.add_argument("--quiet", action="store_true", help="print only the run folder")
+    pr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a world configuration key (config/world.toml), e.g. sensors.mocap.delay=0.01")
+    pr.add_argument("--push", action="append", default=[], metavar="START,DURATION,FX,FY,FZ",
+                    help="a push on the torso (s, s, N in world axes); repeatable")
     pr.set_defaults(func=_cmd_run)
 
     pb = sub.add_parser("bench", help="benchmark the model update and (later) the controller tick")
     pb.add_argument("--json", default=None, help="also write the records to this JSON file")
     pb.add_argument("--samples", type=int, default=5000)
+    pb.add_argument("--loop-duration", type=float, default=5.0, help="simulated seconds per closed-loop run")
     pb.set_defaults(func=_cmd_bench)
     return p
 

@@ -89,9 +89,13 @@ void SimpleEstimator::update(double time, const SensorReadings& in, RobotModel& 
   // base linear velocity from the feet in contact
   Eigen::VectorXd& v = v_;
   v.head<3>().setZero();
-  // leg kinematics only (the caller runs the full model update with the final estimate)
-  if (model.setState(q_, v) != Status::kOk) return;
-  model.computeKinematics();
+  // Leg kinematics: the foot Jacobians depend on q only; those of the previous tick's model
+  // update (one servo period old) are used, which saves a kinematics pass per tick. The first
+  // tick computes them.
+  if (!model.updated()) {
+    if (model.setState(q_, v) != Status::kOk) return;
+    model.computeKinematics();
+  }
   Eigen::Vector3d vb = Eigen::Vector3d::Zero();
   int feet = 0;
   for (std::size_t c = 0; c < opt_.foot_frames.size() && static_cast<int>(c) < in.num_contacts; ++c) {

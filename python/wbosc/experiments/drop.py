@@ -32,12 +32,15 @@ def start_state(info, drop_height: float):
     return q
 
 
-def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, **_ignored) -> dict:
+def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None,
+        pushes=(), **_ignored) -> dict:
     import mujoco
 
     duration = DEFAULTS["duration"] if duration is None else float(duration)
     if not np.isfinite(duration) or duration <= 0:
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
+    if world or pushes:
+        raise InputError("the drop experiment takes no --set or --push (it uses the plain model file)")
     info = hume()
     m = mujoco.MjModel.from_xml_path(str(info.mjcf))
     d = mujoco.MjData(m)

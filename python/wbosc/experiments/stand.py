@@ -51,6 +51,12 @@ def make_robot(info, params, release_time):
     return _core.StandBehavior(opt)
 
 
+def start_pose(info, p):
+    q0 = world_mod.split_stance_pose(info, p["split"], p["com_height_offset"])
+    q0[2] += info.metadata["foot_sphere_radius"] + 0.002  # sphere bottoms just above the floor
+    return q0
+
+
 def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dict | None = None,
              params: dict | None = None):
     """Run the closed loop; returns (log dict, timing dict, fell, cfg)."""
@@ -61,18 +67,10 @@ def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dic
     cfg = config_mod.merge(world_mod.default_world_config(), {"planarizer": {"enabled": True}})
     if world:
         cfg = config_mod.merge(cfg, world)
-    world_mod.validate_world_config(cfg)
+    pushes = world_mod.validate_pushes(pushes)
     info = hume()
-    q0 = world_mod.split_stance_pose(info, p["split"], p["com_height_offset"])
-    q0[2] += info.metadata["foot_sphere_radius"] + 0.002  # sphere bottoms just above the floor
-    xml = world_mod.world_xml_for(cfg, info, q0)
-    sc = world_mod.sim_config(cfg, info, seed, pushes=pushes, support_time=p["support_time"])
-    try:
-        sim = _core.Simulation(xml, sc)
-    except ValueError as e:
-        raise InputError(str(e)) from None
-    qpos, qvel = world_mod.initial_mujoco_state(xml, info, q0, planarizer=cfg["planarizer"]["enabled"])
-    sim.set_state(qpos, qvel)
+    q0 = start_pose(info, p)
+    sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=p["support_time"])
     robot = make_robot(info, p, release_time=p["release_time"])
     sim.set_stand_robot(robot)
     sim.run(duration)
@@ -101,7 +99,7 @@ def metrics_from_log(log, timing, fell, support_time):
     f_meas, f_ref = log["robot_internal_force_measured"], log["robot_internal_force_ref"]
     return {
         "fell": bool(fell),
-        "duration_s": float(t[-1]) if len(t) else 0.0,
+        "duration_s": float(timing["sim_time"]),
         "real_time_factor": float(timing["sim_time"] / max(timing["wall"], 1e-9)),
         "max_orientation_error_rad": float(ang[after].max()) if after.any() else None,
         "com_height_error_rms_m": float(np.sqrt(np.mean((com[rel, 2] - des_z[rel]) ** 2))) if rel.any() else None,
@@ -118,8 +116,8 @@ def metrics_from_log(log, timing, fell, support_time):
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, pushes=(),
-        **_ignored) -> dict:
-    log, timing, fell, cfg = simulate(seed=seed, duration=duration, pushes=pushes)
+        world: dict | None = None, **_ignored) -> dict:
+    log, timing, fell, cfg = simulate(seed=seed, duration=duration, pushes=pushes, world=world)
     metrics = dict(experiment="stand", seed=seed, **metrics_from_log(log, timing, fell, DEFAULTS["support_time"]))
     with run_folder(out) as tmp:
         np.savez_compressed(tmp / "log.npz", **log)

@@ -141,3 +141,30 @@ def initial_mujoco_state(world_xml: str, info, q_pin: np.ndarray, planarizer: bo
 def world_xml_for(cfg: dict, info, q_pin: np.ndarray) -> str:
     return build_world_xml(str(info.mjcf), list(info.metadata["actuated_joints"]), cfg,
                            start_base_height=float(q_pin[2]))
+
+
+def make_simulation(cfg: dict, info, q0: np.ndarray, seed: int = 0, pushes=(), support_time: float = 0.0):
+    """Validated world configuration + start pose -> a ready C++ Simulation (robot not set)."""
+    validate_world_config(cfg)
+    xml = world_xml_for(cfg, info, q0)
+    sc = sim_config(cfg, info, seed, pushes=pushes, support_time=support_time)
+    try:
+        sim = _core.Simulation(xml, sc)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    qpos, qvel = initial_mujoco_state(xml, info, q0, planarizer=cfg["planarizer"]["enabled"])
+    sim.set_state(qpos, qvel)
+    return sim
+
+
+def validate_pushes(pushes) -> list[dict]:
+    out = []
+    for i, p in enumerate(pushes):
+        try:
+            start, duration, force = float(p["start"]), float(p["duration"]), [float(x) for x in p["force"]]
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"push {i} needs start, duration and a 3-vector force") from None
+        if start < 0 or not duration > 0 or len(force) != 3 or not np.isfinite(force).all():
+            raise InputError(f"push {i}: start must be >= 0, duration > 0, force a finite 3-vector")
+        out.append({"start": start, "duration": duration, "force": force})
+    return out

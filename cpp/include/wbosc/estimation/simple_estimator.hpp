@@ -6,7 +6,8 @@
 //     recorded since that time are replayed on top of it (delay compensation); between frames the
 //     estimate is propagated with each new gyro sample.
 //   base position: from the same fit, carried forward to now with the estimated base velocity.
-//   base linear velocity: from the stance-leg kinematics, feet in contact are at rest:
+//   base linear velocity: from the stance-leg kinematics (Jacobians one servo period old), feet
+//     in contact are at rest:
 //     J_foot,v v_base = −(J_foot,ω ω + J_foot,q q̇) averaged over the feet whose switch is closed,
 //     low-pass filtered (first order, time constant `velocity_filter`).
 //   joints: encoders as delivered.
@@ -38,8 +39,8 @@ class SimpleEstimator {
 
   SimpleEstimator(const RobotModel& model, SimpleEstimatorOptions options);
 
-  // Consume the readings of this servo tick; `model` is used for the leg kinematics (its state
-  // is overwritten: call model.update(q(), v()) afterwards).
+  // Consume the readings of this servo tick; the foot Jacobians of `model`'s last update (the
+  // previous tick) give the leg kinematics. The caller then runs model.update(q(), v()).
   void update(double time, const SensorReadings& in, RobotModel& model) noexcept;
 
   bool initialized() const { return initialized_; }

@@ -85,6 +85,10 @@ class Simulation {
   // Runs for `duration` seconds (logs are appended); stops early if the torso hits the ground.
   void run(double duration);
 
+  // Benchmark reference: the same world stepping with nothing else (no sensors, DSPs, robot
+  // software or logging); returns the wall time in seconds.
+  double runPhysicsOnly(double duration);
+
   double time() const;
   int numJoints() const { return nj_; }
   bool fell() const { return fell_; }
@@ -165,7 +169,7 @@ class Simulation {
   Eigen::Vector3d gyro_bias_ = Eigen::Vector3d::Zero();
   std::array<bool, kMaxContacts> contact_state_{};
   std::array<double, kMaxContacts> contact_pending_since_{};
-  double next_joint_ = 0, next_imu_ = 0, next_mocap_ = 0, next_contact_ = 0, next_servo_ = 0, next_log_ = 0;
+  double next_dsp_ = 0, next_joint_ = 0, next_imu_ = 0, next_mocap_ = 0, next_contact_ = 0, next_servo_ = 0, next_log_ = 0;
   double dropout_until_ = -1.0;
   SensorReadings readings_;
   RobotCommand command_;

@@ -1,0 +1,120 @@
+"""Series elastic actuators + joint torque controllers: linear model, gain schedule, energy."""
+import mujoco
+import numpy as np
+import pytest
+
+from wbosc import _core
+
+from .world_helpers import fixed_base_world, joint_ids
+
+
+def step_response(joint, gains_kind="stance", friction=0.0, tau_ref=2.0, duration=0.25):
+    # 2 N·m: small enough that Kp·e stays inside the 150 N·m motor limit (no saturation)
+    m, d, cfg, info = fixed_base_world(lock_links=True, friction=friction)
+    j = info.metadata["actuated_joints"].index(joint)
+    tc = cfg["torque_control"]
+    stance = _core.JointTorqueGains(tc["stance_kp"][j], tc["stance_ki"][j], tc["kd_motor"][j], tc["integral_limit"])
+    swing = _core.JointTorqueGains(tc["swing_kp"][j], tc["swing_ki"][j], tc["kd_motor"][j], tc["integral_limit"])
+    ctl = _core.JointTorqueController()
+    ctl.set_gains(stance, swing)
+    qa, da, qr, dr, act, k = joint_ids(m, joint)
+    dt = m.opt.timestep
+    out = []
+    for _ in range(int(duration / dt)):
+        tau_s = k * (d.qpos[qr] - d.qpos[qa])
+        d.ctrl[act] = ctl.update(tau_ref, tau_s, d.qvel[dr], gains_kind == "swing", dt)
+        mujoco.mj_step(m, d)
+        out.append(k * (d.qpos[qr] - d.qpos[qa]))
+    params = dict(k=k, J=cfg["sea"]["rotor_inertia"][j], b=cfg["sea"]["rotor_damping"][j],
+                  kp=(stance if gains_kind == "stance" else swing).kp, kd=tc["kd_motor"][j])
+    return np.arange(1, len(out) + 1) * dt, np.array(out), params
+
+
+def identify(t, y, target):
+    """ω_n and ζ of a second-order step response from its overshoot and peak time."""
+    i = int(np.argmax(y))
+    overshoot = (y[i] - target) / target
+    ln = np.log(overshoot)
+    zeta = -ln / np.sqrt(np.pi**2 + ln**2)
+    wn = np.pi / (t[i] * np.sqrt(1 - zeta**2))
+    return wn, zeta
+
+
+@pytest.mark.parametrize("joint", ["l_abduction", "l_knee", "r_knee"])
+def test_locked_output_step_matches_linear_model(joint):
+    t, y, p = step_response(joint)
+    wn, zeta = identify(t, y, 2.0)
+    wn_model = _core.JointTorqueController.natural_frequency(p["k"], p["J"], p["kp"])
+    zeta_model = _core.JointTorqueController.damping_ratio(p["k"], p["J"], p["kp"], p["kd"], p["b"])
+    assert abs(wn / wn_model - 1) < 0.10, (wn, wn_model)
+    assert abs(zeta / zeta_model - 1) < 0.10, (zeta, zeta_model)
+    assert abs(y[-1] - 2.0) < 0.01  # no steady error without friction
+
+
+def linear_model_response(t_end, p, ki, tau_ref=2.0, substeps=40, dt=1 / 3000):
+    """Locked-output SEA (linear, integrated finely) under the PI/motor-damping law sampled at
+    the DSP rate with a zero-order hold, as the DSP runs it: the reference linear model."""
+    h = dt / substeps
+    theta = omega = integ = 0.0
+    out = []
+    for _ in range(int(round(t_end / dt))):
+        tau_s = p["k"] * theta
+        e = tau_ref - tau_s
+        integ += e * dt
+        tau_m = tau_ref + p["kp"] * e + ki * integ - p["kd"] * omega
+        for _ in range(substeps):
+            omega += h * (tau_m - p["k"] * theta - p["b"] * omega) / p["J"]
+            theta += h * omega
+        out.append(p["k"] * theta)
+    return np.array(out)
+
+
+def test_gain_schedule_changes_response_as_predicted():
+    """Stance vs swing gains of the right hip (Kp 43 → 58.57, Ki 0 → 5.86): each simulated step
+    response follows its own linear model, and the two differ by more than that tolerance."""
+    from wbosc import config
+
+    tc = config.load("world")["torque_control"]
+    j = 5 - 1  # r_hip in the model's joint order
+    w_sim, w_model = {}, {}
+    for kind, ki in (("stance", tc["stance_ki"][j]), ("swing", tc["swing_ki"][j])):
+        t, y, p = step_response("r_hip", kind, duration=0.05)
+        model = linear_model_response(t[-1], p, ki)[: len(y)]
+        assert np.sqrt(np.mean((y - model) ** 2)) < 0.1, kind  # within 5 % of the 2 N·m step
+        w_sim[kind] = identify(t, y, 2.0)[0]
+        w_model[kind] = identify(t, model, 2.0)[0]
+    ratio_sim = w_sim["swing"] / w_sim["stance"]
+    ratio_model = w_model["swing"] / w_model["stance"]
+    assert ratio_sim > 1.03  # the swing gains make the loop faster
+    assert abs(ratio_sim / ratio_model - 1) < 0.05
+
+
+def test_integral_gain_on_swing_removes_friction_error():
+    """With rotor stiction, the stance (P only) loop keeps an error of about friction/(1+Kp);
+    the swing loop's integral removes it (why Sec. IV-A turns it on for swing legs)."""
+    _, y_st, p = step_response("r_knee", "stance", friction=3.0, tau_ref=10.0, duration=1.0)
+    _, y_sw, _ = step_response("r_knee", "swing", friction=3.0, tau_ref=10.0, duration=1.0)
+    err_stance, err_swing = abs(10.0 - y_st[-1]), abs(10.0 - y_sw[-1])
+    assert err_stance > 0.05
+    assert err_stance <= 3.0 / (1 + p["kp"]) + 0.05
+    assert err_swing < 0.3 * err_stance
+
+
+def test_sea_does_not_gain_energy_with_zero_command():
+    m, d, cfg, info = fixed_base_world(lock_links=False, gravity=False, friction=0.0, damping=0.0)
+    m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    for name in info.metadata["actuated_joints"]:
+        qa, da, qr, dr, act, k = joint_ids(m, name)
+        d.qpos[qr] = 0.05  # deflected springs, links at zero
+    mujoco.mj_forward(m, d)
+    e0 = d.energy.sum()
+    energies = []
+    for _ in range(3000):  # 1 s
+        mujoco.mj_step(m, d)
+        energies.append(d.energy.sum())
+    energies = np.array(energies)
+    assert e0 > 1.0
+    # bounded oscillation of the discrete energy, and no secular growth
+    assert energies.max() <= e0 * 1.03
+    first, last = energies[:600].mean(), energies[-600:].mean()
+    assert last <= first * 1.005

@@ -1,0 +1,133 @@
+"""The simulated world: sensors (rates, noise, bias, delays, occlusion), the wire carries no
+truth, planarizer, determinism, bad configuration."""
+import numpy as np
+import pytest
+
+from wbosc import _core, config as C, hume
+from wbosc.errors import InputError
+from wbosc.experiments import stand
+from wbosc.sim import world as W
+
+
+def recorded_run(overrides, duration=1.0, seed=0, support=True):
+    info = hume()
+    cfg = C.merge(W.default_world_config(), {"planarizer": {"enabled": True}})
+    cfg = C.merge(cfg, overrides)
+    q0 = stand.start_pose(info, stand.DEFAULTS)
+    sim = W.make_simulation(cfg, info, q0, seed=seed, support_time=duration if support else 0.0)
+    robot = _core.RecordingRobot(6)
+    sim.set_recording_robot(robot)
+    sim.run(duration)
+    cols = {n: i for i, n in enumerate(_core.RecordingRobot.columns)}
+    rows = robot.rows()
+    return {n: rows[:, i] for n, i in cols.items()}, sim.log(), cfg
+
+
+QUIET = {"sensors": {"imu": {"gyro_bias": 0.0, "gyro_drift": 0.0}, "mocap": {"dropout_rate": 0.0}}}
+
+
+def test_gyro_noise_and_bias_match_configuration():
+    rec, log, cfg = recorded_run({"sensors": {"imu": {"gyro_bias": 0.0, "gyro_drift": 0.0, "gyro_noise": 0.01},
+                                              "mocap": {"dropout_rate": 0.0}}})
+    # the torso is held by the support; its slow true motion barely changes between 1 ms samples,
+    # so successive differences are the noise (std · √2)
+    _, first = np.unique(rec["imu_stamp"], return_index=True)
+    g = np.stack([rec["gyro_x"], rec["gyro_y"], rec["gyro_z"]], axis=1)[first][10:]
+    assert np.std(np.diff(g, axis=0), axis=0) / np.sqrt(2) == pytest.approx([0.01] * 3, rel=0.12)
+    rec2, log2, _ = recorded_run({"sensors": {"imu": {"gyro_noise": 0.0, "gyro_drift": 0.0, "gyro_bias": 0.00436},
+                                              "mocap": {"dropout_rate": 0.0}}}, duration=2.0)
+    t, tl = rec2["time"], log2["time"][:, 0]
+    g2 = np.stack([rec2["gyro_x"], rec2["gyro_y"], rec2["gyro_z"]], axis=1)[t > 0.5]
+    true_mean = log2["gyro_true"][tl > 0.5].mean(axis=0)  # what the torso really did, on average
+    assert np.linalg.norm(g2.mean(axis=0) - true_mean) == pytest.approx(0.00436, rel=0.05)  # 0.25 deg/s
+
+
+def test_rates_and_delays_match_configuration():
+    rec, _, cfg = recorded_run(QUIET, duration=1.0)
+    t = rec["time"]
+    mocap = np.unique(rec["mocap_stamp"][rec["mocap_stamp"] >= 0])
+    imu = np.unique(rec["imu_stamp"][rec["imu_stamp"] >= 0])
+    assert len(mocap) == pytest.approx(480 * 0.995, abs=4)   # frames captured in the first ~995 ms
+    assert len(imu) == pytest.approx(1000 * 1.0, abs=4)
+    fresh = rec["mocap_fresh"] > 0
+    age = t[fresh] - rec["mocap_stamp"][fresh]
+    servo = cfg["latency"]["servo_period"]
+    dt = cfg["physics"]["timestep"]
+    assert age.min() >= 0.005 - 1e-9 and age.max() <= 0.005 + servo + dt + 1e-9
+    joint_age = t[10:] - rec["joint_stamp"][10:]
+    link = cfg["latency"]["link_delay"]
+    assert joint_age.min() >= link - 1e-9 and joint_age.max() <= link + dt + 1e-9
+    # the robot sees a new joint sample each tick: 1.5 kHz ticks of a 3 kHz sensor
+    assert np.allclose(np.diff(rec["joint_stamp"][10:]), servo, atol=1e-9)
+
+
+def test_occluded_leds_are_absent_and_dropouts_happen():
+    rec, _, cfg = recorded_run({"sensors": {"mocap": {"occlusion_probability": 0.2, "dropout_rate": 3.0,
+                                                      "dropout_duration": 0.05}}}, duration=2.0)
+    fresh = rec["mocap_fresh"] > 0
+    visible = rec["visible_leds"][fresh]
+    assert 1 - visible.mean() / 7 == pytest.approx(0.2, abs=0.04)
+    # every hidden LED arrives as NaN (absent), none with a position
+    assert np.array_equal(rec["hidden_leds_absent"][fresh], 7 - visible)
+    gaps = np.diff(np.unique(rec["mocap_stamp"][rec["mocap_stamp"] >= 0]))
+    assert gaps.max() >= 0.05 - 1e-6  # whole frames dropped
+    assert np.median(gaps) == pytest.approx(1 / 480, rel=0.1)
+
+
+def test_joint_and_torque_sensor_noise():
+    rec, log, _ = recorded_run({"sensors": {"joint_encoder": {"noise": 0.002}, "spring_torque": {"noise": 0.5}}})
+    q = np.stack([rec[f"q{j}"] for j in range(6)], axis=1)[400:]
+    # the held robot's joints move slowly: noise dominates the sample-to-sample differences
+    assert np.std(np.diff(q, axis=0)) / np.sqrt(2) == pytest.approx(0.002, rel=0.15)
+    tau = np.stack([rec[f"tau{j}"] for j in range(6)], axis=1)[400:]
+    assert np.std(np.diff(tau, axis=0)) / np.sqrt(2) == pytest.approx(0.5, rel=0.2)
+
+
+def test_robot_side_receives_no_truth_fields():
+    fields = _core.sensor_reading_fields()
+    truth_words = ("truth", "qpos", "qvel", "base", "com", "contact_force", "xpos", "foot_position")
+    assert not [f for f in fields if any(w in f for w in truth_words)]
+    assert set(fields) >= {"joint_position", "spring_torque", "gyro", "led", "contact"}
+
+
+def test_planarizer_keeps_the_robot_in_the_sagittal_plane():
+    pushes = [{"start": 0.8, "duration": 0.2, "force": [0.0, 60.0, 0.0]}]  # sideways
+    log, timing, fell, _ = stand.simulate(duration=1.5, pushes=pushes)
+    assert not fell
+    assert np.abs(log["base_position"][:, 1] - log["base_position"][0, 1]).max() < 1e-9  # y is fixed
+    quat = log["base_quaternion_wxyz"]
+    roll = np.arctan2(2 * (quat[:, 0] * quat[:, 1] + quat[:, 2] * quat[:, 3]), 1 - 2 * (quat[:, 1] ** 2 + quat[:, 2] ** 2))
+    assert np.abs(roll).max() < 0.02  # the fixture is only slightly flexible in roll
+
+
+def test_same_seed_same_log_different_seed_differs():
+    a, _, _, _ = stand.simulate(seed=3, duration=0.3)
+    b, _, _, _ = stand.simulate(seed=3, duration=0.3)
+    c, _, _, _ = stand.simulate(seed=4, duration=0.3)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    assert not np.array_equal(a["gyro_measured"], c["gyro_measured"])
+
+
+@pytest.mark.parametrize("override, words", [
+    ({"terrain": {"type": "lava"}}, "terrain.type 'lava'"),
+    ({"sea": {"spring_stiffness": [-1.0, 450, 455, 440, 360, 415]}}, "sea.spring_stiffness"),
+    ({"latency": {"link_delay": -0.001}}, "latency.link_delay"),
+    ({"sensors": {"mocap": {"delay": -0.01}}}, "sensors.mocap.delay"),
+    ({"sensors": {"mocap": {"rate": 0.0}}}, "sensors.mocap.rate"),
+    ({"nonsense": 1}, "unknown config key 'nonsense'"),
+])
+def test_bad_world_configuration_is_rejected_before_running(override, words):
+    with pytest.raises(InputError, match=words.replace("[", r"\[").replace(".", r"\.")):
+        stand.simulate(duration=0.1, world=override)
+
+
+def test_cli_bad_world_exits_2_and_leaves_no_folder(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "wbosc.cli", "run", "stand", "--set", "sea.rotor_inertia=[0,1,1,1,1,1]",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and "sea.rotor_inertia" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists() and list(tmp_path.iterdir()) == []
