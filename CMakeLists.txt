@@ -42,7 +42,7 @@ add_library(wbosc SHARED
   cpp/src/control/contact_set.cpp
   cpp/src/control/task.cpp
   cpp/src/control/wbosc_controller.cpp
-  cpp/src/estimation/simple_estimator.cpp
+  cpp/src/estimation/state_estimator.cpp
   cpp/src/behavior/stand_behavior.cpp
 )
 add_library(wbosc::wbosc ALIAS wbosc)

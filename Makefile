@@ -27,7 +27,7 @@ $(VENV)/.install-stamp: $(VENV)/.deps-stamp $(SOURCES)
 install: $(VENV)/.install-stamp
 
 demo: install
-	$(BIN)/wbosc run drop --out runs/demo
+	$(BIN)/wbosc run stand --out runs/demo
 
 test: test-python test-cpp
 

@@ -6,11 +6,13 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <string>
 #include <vector>
 
 #include "wbosc/actuation/joint_torque_controller.hpp"
 #include "wbosc/behavior/stand_behavior.hpp"
+#include "wbosc/estimation/state_estimator.hpp"
 #include "wbosc/robot_io.hpp"
 #include "wbosc/sim/simulation.hpp"
 
@@ -107,16 +109,92 @@ void bindSim(nb::module_& mod) {
   cfg.def(nb::init<>());
 #define F(name) cfg.def_rw(#name, &s::SimConfig::name);
   F(joints) F(leds) F(feet) F(foot_geoms) F(torso) F(servo_period) F(link_delay) F(torque_rate) F(stance_gains)
-  F(swing_gains) F(sensors) F(pushes) F(support_time) F(log_rate) F(seed) F(ideal_torque)
+  F(swing_gains) F(sensors) F(pushes) F(support_time) F(log_rate) F(seed) F(ideal_torque) F(truth_to_robot)
 #undef F
+
+  using wbosc::StateEstimator;
+  nb::class_<StateEstimator>(mod, "StateEstimator", "Appendix C mocap + IMU orientation estimator and base state.")
+      .def(
+          "__init__",
+          [](StateEstimator* self, const wbosc::RobotModel& model, const std::vector<Eigen::Vector3d>& pattern,
+             const std::vector<int>& feet, double lambda, double outlier) {
+            wbosc::StateEstimatorOptions o;
+            o.led_pattern = pattern;
+            o.foot_frames = feet;
+            o.lambda = lambda;
+            o.outlier_threshold = outlier;
+            new (self) StateEstimator(model, o);
+          },
+          "model"_a, "led_pattern"_a, "foot_frames"_a = std::vector<int>{}, "lambda_"_a = 1.0, "outlier_threshold"_a = 0.02)
+      .def("add_gyro", &StateEstimator::addGyro, "stamp"_a, "omega_body"_a)
+      .def(
+          "add_mocap",
+          [](StateEstimator& e, double stamp, const RowMatrix& leds, const std::vector<bool>& visible) {
+            if (leds.cols() != 3 || static_cast<std::size_t>(leds.rows()) != visible.size())
+              throw nb::value_error("add_mocap: leds must be n x 3 with n visibility flags");
+            std::array<Eigen::Vector3d, wbosc::kMaxLeds> p{};
+            bool vis[wbosc::kMaxLeds] = {};
+            const int n = std::min<int>(static_cast<int>(leds.rows()), wbosc::kMaxLeds);
+            for (int i = 0; i < n; ++i) { p[i] = leds.row(i).transpose(); vis[i] = visible[i]; }
+            return e.addMocap(stamp, p.data(), vis, n);
+          },
+          "stamp"_a, "leds"_a, "visible"_a)
+      .def_static("closest_quaternion",
+                  [](const Eigen::Matrix3d& a) { return Eigen::Vector4d(StateEstimator::closestQuaternion(a).coeffs()); },
+                  "Closest-fit quaternion (x, y, z, w) of a 3x3 matrix (Bar-Itzhack).")
+      .def_prop_ro("rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.rotation()); })
+      .def_prop_ro("gyro_only_rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.gyroOnlyRotation()); })
+      .def_prop_ro("mocap_only_rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.mocapOnlyRotation()); })
+      .def_prop_ro("pattern_centre", [](const StateEstimator& e) { return Eigen::Vector3d(e.patternCentreAtFrame()); })
+      .def_prop_ro("initialized", &StateEstimator::initialized)
+      .def_prop_rw("lambda_", &StateEstimator::lambda, &StateEstimator::setLambda);
+  mod.attr("ESTIMATOR_MOCAP_USED") = wbosc::estimator_status::kMocapUsed;
+  mod.attr("ESTIMATOR_UNOBSERVABLE") = wbosc::estimator_status::kUnobservable;
+  mod.attr("ESTIMATOR_REJECTED_OLD") = wbosc::estimator_status::kRejectedOld;
+  mod.attr("ESTIMATOR_OUTLIER_REMOVED") = wbosc::estimator_status::kOutlierRemoved;
+
+  mod.def(
+      "bench_estimator",
+      [](const wbosc::RobotModel& model, const std::vector<Eigen::Vector3d>& pattern, int n) {
+        wbosc::StateEstimatorOptions o;
+        o.led_pattern = pattern;
+        StateEstimator est(model, o);
+        using clock = std::chrono::steady_clock;
+        std::vector<double> tick, mocap;
+        tick.reserve(n);
+        mocap.reserve(n);
+        std::array<Eigen::Vector3d, wbosc::kMaxLeds> leds{};
+        bool vis[wbosc::kMaxLeds];
+        const int nl = static_cast<int>(pattern.size());
+        for (int i = 0; i < nl; ++i) { leds[i] = pattern[i] + Eigen::Vector3d(0, 0, 1); vis[i] = i != 2; }
+        const Eigen::Vector3d w(0.1, -0.2, 0.05);
+        for (int k = 0; k < n; ++k) {
+          const double t = 1e-3 * k;
+          auto t0 = clock::now();
+          est.addGyro(t, w);
+          auto t1 = clock::now();
+          tick.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+          if (k % 2 == 0) {
+            t0 = clock::now();
+            est.addMocap(t - 0.005, leds.data(), vis, nl);
+            t1 = clock::now();
+            mocap.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+          }
+        }
+        nb::dict d;
+        d["estimator.tick"] = tick;
+        d["estimator.mocap_update"] = mocap;
+        return d;
+      },
+      "model"_a, "led_pattern"_a, "samples"_a = 5000);
 
   using wbosc::StandOptions;
   nb::class_<StandOptions> so(mod, "StandOptions");
   so.def(nb::init<>());
 #define F(name) so.def_rw(#name, &StandOptions::name);
-  F(urdf) F(armature) F(left_foot) F(right_foot) F(led_pattern) F(imu_position) F(kp) F(ki) F(kd) F(com_height)
+  F(urdf) F(armature) F(left_foot) F(right_foot) F(led_pattern) F(kp) F(ki) F(kd) F(com_height)
   F(internal_force) F(internal_force_gain) F(internal_force_feedback) F(internal_force_statics) F(torque_limit)
-  F(release_time) F(dt)
+  F(release_time) F(dt) F(estimator_lambda) F(use_truth_state)
 #undef F
 
   using wbosc::StandBehavior;

@@ -117,6 +117,8 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   dsp_command_.torque = JointVector::Zero(nj_);
   dsp_command_.swing = {};
   dsp_tau_sensor_ = dsp_motor_vel_ = motor_cmd_ = JointVector::Zero(nj_);
+  truth_q_ = Eigen::VectorXd::Zero(7 + nj_);
+  truth_v_ = Eigen::VectorXd::Zero(6 + nj_);
 
   addChannel("time", 1);
   addChannel("base_position", 3);
@@ -275,6 +277,21 @@ void Simulation::stepOnce() {
   deliver(t);
   if (robot_ && t >= next_servo_ - 1e-12) {
     next_servo_ += cfg_.servo_period;
+    if (cfg_.truth_to_robot) {
+      const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
+      const double* wq = d_->xquat + 4 * torso_;
+      double vel[6];
+      mj_objectVelocity(m_, d_, mjOBJ_BODY, torso_, vel, 1);  // local frame: [ω; v]
+      truth_q_.head<3>() = p;
+      truth_q_.segment<4>(3) << wq[1], wq[2], wq[3], wq[0];
+      truth_v_.head<3>() << vel[3], vel[4], vel[5];
+      truth_v_.segment<3>(3) << vel[0], vel[1], vel[2];
+      for (int j = 0; j < nj_; ++j) {
+        truth_q_[7 + j] = d_->qpos[qadr_[j]];
+        truth_v_[6 + j] = d_->qvel[dadr_[j]];
+      }
+      robot_->provideTruth(truth_q_, truth_v_);
+    }
     const auto t0 = clock::now();
     robot_->tick(t, readings_, command_);
     timing_.robot += std::chrono::duration<double>(clock::now() - t0).count();

@@ -120,8 +120,18 @@ def bench_loop(duration: float = 5.0, repeats: int = 3) -> list[dict]:
     return [rec_full, rec_phys]
 
 
+def bench_estimator(samples: int) -> list[dict]:
+    """Appendix C estimator: per gyro tick (propagation) and per mocap frame (fit + replay)."""
+    info = hume()
+    model = info.robot_model(tracked_frames=list(info.metadata["torso_leds"]))
+    model.update(model.neutral_configuration(), np.zeros(model.nv))
+    pattern = [model.frame_position(n) for n in info.metadata["torso_leds"]]
+    res = _core.bench_estimator(model, pattern, samples)
+    return [_record(name, res[name], "c++") for name in ("estimator.tick", "estimator.mocap_update")]
+
+
 def run(samples: int = 5000, loop_duration: float = 5.0) -> list[dict]:
-    return bench_model(samples) + bench_ticks(samples) + bench_loop(loop_duration)
+    return bench_model(samples) + bench_ticks(samples) + bench_estimator(samples) + bench_loop(loop_duration)
 
 
 def format_table(records: list[dict]) -> str:

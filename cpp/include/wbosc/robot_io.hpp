@@ -50,6 +50,9 @@ class RobotSoftware {
  public:
   virtual ~RobotSoftware() = default;
   virtual void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept = 0;
+  // Comparison runs only (`--state truth`): the world hands over its true state (Pinocchio
+  // convention) before each tick. Robot software ignores it unless told to use it.
+  virtual void provideTruth(const Eigen::VectorXd& /*q*/, const Eigen::VectorXd& /*v*/) noexcept {}
 };
 
 }  // namespace wbosc

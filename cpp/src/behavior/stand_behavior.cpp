@@ -8,7 +8,10 @@ namespace {
 const char* kNames[StandBehavior::kTelemetry] = {
     "est_base_x", "est_base_y", "est_base_z", "est_quat_x", "est_quat_y", "est_quat_z", "est_quat_w",
     "est_com_x", "est_com_y", "est_com_z", "des_com_x", "des_com_z",
-    "internal_force_ref", "internal_force_measured", "internal_force_predicted", "status", "released"};
+    "internal_force_ref", "internal_force_measured", "internal_force_predicted", "status", "released",
+    "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
+    "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "estimator_status",
+    "est_com_vx", "est_com_vy", "est_com_vz"};
 }
 
 const char* StandBehavior::telemetryName(int i) { return kNames[i]; }
@@ -18,11 +21,11 @@ StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
   mo.tracked_frames = {opt_.left_foot, opt_.right_foot};
   mo.armature = opt_.armature;
   model_ = std::make_unique<RobotModel>(opt_.urdf, mo);
-  SimpleEstimatorOptions eo;
+  StateEstimatorOptions eo;
   eo.led_pattern = opt_.led_pattern;
   eo.foot_frames = {model_->trackedFrameIndex(opt_.left_foot), model_->trackedFrameIndex(opt_.right_foot)};
-  eo.imu_position = opt_.imu_position;
-  estimator_ = std::make_unique<SimpleEstimator>(*model_, eo);
+  eo.lambda = opt_.estimator_lambda;
+  estimator_ = std::make_unique<StateEstimator>(*model_, eo);
   std::vector<TaskSpec> tasks = {{"com", TaskType::kCom, "", {0, 2}, 0},
                                  {"body", TaskType::kOrientation, "", {1, 0}, 0}};
   WboscOptions wo;
@@ -45,6 +48,15 @@ StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
   controller_->internal_force_reference[0] = opt_.internal_force;
   controller_->internal_force_gain = opt_.internal_force_gain;
   controller_->internal_force_feedback = opt_.internal_force_feedback;
+  truth_q_ = model_->neutralConfiguration();
+  truth_v_ = Eigen::VectorXd::Zero(model_->nv());
+}
+
+void StandBehavior::provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept {
+  if (q.size() != truth_q_.size() || v.size() != truth_v_.size()) return;
+  truth_q_ = q;
+  truth_v_ = v;
+  have_truth_ = true;
 }
 
 void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& out) noexcept {
@@ -52,7 +64,10 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
   for (auto& s : out.swing_leg) s = false;
   estimator_->update(time, in, *model_);
   Status status = Status::kNotUpdated;
-  if (estimator_->initialized() && model_->update(estimator_->q(), estimator_->v()) == Status::kOk) {
+  const bool truth = opt_.use_truth_state && have_truth_;
+  const bool state_ok = truth ? model_->update(truth_q_, truth_v_) == Status::kOk
+                              : estimator_->initialized() && model_->update(estimator_->q(), estimator_->v()) == Status::kOk;
+  if (state_ok) {
     if (!released_ && time >= opt_.release_time) {
       released_ = true;
       com_des_ = model_->comPosition();
@@ -78,6 +93,10 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
   telemetry_[14] = controller_->predictedInternalForces()[0];
   telemetry_[15] = static_cast<double>(status);
   telemetry_[16] = released_ ? 1.0 : 0.0;
+  telemetry_.segment<4>(17) = Eigen::Quaterniond(estimator_->gyroOnlyRotation()).coeffs();
+  telemetry_.segment<4>(21) = Eigen::Quaterniond(estimator_->mocapOnlyRotation()).coeffs();
+  telemetry_[25] = static_cast<double>(estimator_->status());
+  telemetry_.segment<3>(26) = model_->updated() ? model_->comVelocity() : Eigen::Vector3d::Zero();
 }
 
 }  // namespace wbosc

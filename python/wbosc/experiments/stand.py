@@ -31,6 +31,8 @@ DEFAULTS = {
     "ki": [5.0, 20.0, 20.0, 35.0],
     "kd": [20.0, 10.0, 15.0, 10.0],
     "torque_limit": [50.0, 150.0, 150.0, 50.0, 150.0, 150.0],
+    "estimator_lambda": 1.0,       # m², Appendix C regularisation (docs/estimation.md)
+    "state": "estimator",          # estimator | truth (comparison only: the controller sees the true state)
 }
 
 
@@ -48,6 +50,8 @@ def make_robot(info, params, release_time):
     opt.internal_force_feedback = params["internal_force_feedback"]
     opt.torque_limit = np.asarray(params["torque_limit"], dtype=float)
     opt.release_time = release_time
+    opt.estimator_lambda = params["estimator_lambda"]
+    opt.use_truth_state = params["state"] == "truth"
     return _core.StandBehavior(opt)
 
 
@@ -70,7 +74,10 @@ def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dic
     pushes = world_mod.validate_pushes(pushes)
     info = hume()
     q0 = start_pose(info, p)
-    sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=p["support_time"])
+    if p["state"] not in ("estimator", "truth"):
+        raise InputError(f"--state must be 'estimator' or 'truth', got {p['state']!r}")
+    sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=p["support_time"],
+                                    truth_to_robot=p["state"] == "truth")
     robot = make_robot(info, p, release_time=p["release_time"])
     sim.set_stand_robot(robot)
     sim.run(duration)
@@ -97,7 +104,11 @@ def metrics_from_log(log, timing, fell, support_time):
         f0 = feet[np.argmax(rel)]
         slip = float(np.max(np.linalg.norm((feet[rel] - f0).reshape(-1, 2, 3)[:, :, :2], axis=2)))
     f_meas, f_ref = log["robot_internal_force_measured"], log["robot_internal_force_ref"]
-    return {
+    est = orientation_errors(log, rel)
+    if rel.any():
+        vest = np.stack([log[f"robot_est_com_v{c}"][rel] for c in "xyz"], axis=1)
+        est["com_velocity_estimate_error_rms_mps"] = float(np.sqrt(np.mean(np.sum((vest - log["com_velocity"][rel]) ** 2, axis=1))))
+    return {**est,
         "fell": bool(fell),
         "duration_s": float(timing["sim_time"]),
         "real_time_factor": float(timing["sim_time"] / max(timing["wall"], 1e-9)),
@@ -115,10 +126,39 @@ def metrics_from_log(log, timing, fell, support_time):
     }
 
 
+def _quat_angle(q_xyzw, q_wxyz):
+    """Angle between rotations given as (x, y, z, w) and (w, x, y, z) quaternions (row-wise)."""
+    dot = np.abs(np.sum(q_xyzw[:, [3, 0, 1, 2]] * q_wxyz, axis=1) /
+                 (np.linalg.norm(q_xyzw, axis=1) * np.linalg.norm(q_wxyz, axis=1)))
+    return 2 * np.arccos(np.clip(dot, 0, 1))
+
+
+def orientation_errors(log, mask):
+    """Estimator vs truth, and the gyro-only / mocap-only baselines from the same messages."""
+    truth = log["base_quaternion_wxyz"][mask]
+    if not mask.any():
+        return {}
+    pick = lambda prefix: np.stack([log[f"robot_{prefix}_{c}"][mask] for c in "xyzw"], axis=1)  # noqa: E731
+    err = _quat_angle(pick("est_quat"), truth)
+    gyro = _quat_angle(pick("gyro_only_quat"), truth)
+    mocap = _quat_angle(pick("mocap_only_quat"), truth)
+    rms = lambda e: float(np.sqrt(np.mean(e ** 2)))  # noqa: E731
+    return {
+        "orientation_estimate_error_rms_rad": rms(err),
+        "orientation_estimate_error_max_rad": float(err.max()),
+        "orientation_gyro_only_error_rms_rad": rms(gyro),
+        "orientation_mocap_only_error_rms_rad": rms(mocap),
+    }
+
+
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, pushes=(),
-        world: dict | None = None, **_ignored) -> dict:
-    log, timing, fell, cfg = simulate(seed=seed, duration=duration, pushes=pushes, world=world)
-    metrics = dict(experiment="stand", seed=seed, **metrics_from_log(log, timing, fell, DEFAULTS["support_time"]))
+        world: dict | None = None, state: str = "estimator", **_ignored) -> dict:
+    log, timing, fell, cfg = simulate(seed=seed, duration=duration, pushes=pushes, world=world,
+                                      params={"state": state})
+    metrics = dict(experiment="stand", seed=seed, state_source=state,
+                   **metrics_from_log(log, timing, fell, DEFAULTS["support_time"]))
+    if state == "truth":
+        metrics["note"] = "COMPARISON RUN: the controller used the simulator's true state, not the estimator"
     with run_folder(out) as tmp:
         np.savez_compressed(tmp / "log.npz", **log)
         write_metrics(tmp, metrics)

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "wbosc/control/wbosc_controller.hpp"
-#include "wbosc/estimation/simple_estimator.hpp"
+#include "wbosc/estimation/state_estimator.hpp"
 #include "wbosc/model/robot_model.hpp"
 #include "wbosc/robot_io.hpp"
 
@@ -21,7 +21,6 @@ struct StandOptions {
   Eigen::VectorXd armature;
   std::string left_foot = "lfoot", right_foot = "rfoot";
   std::vector<Eigen::Vector3d> led_pattern;  // torso-frame LED positions
-  Eigen::Vector3d imu_position = Eigen::Vector3d::Zero();
   // task gains [CoM x, CoM z, pitch, roll]
   Eigen::Vector4d kp = Eigen::Vector4d(100, 270, 200, 210);
   Eigen::Vector4d ki = Eigen::Vector4d(5, 20, 20, 35);
@@ -33,6 +32,8 @@ struct StandOptions {
   bool internal_force_statics = false;  // method 1 instead of the reference above
   Eigen::VectorXd torque_limit;
   double release_time = 0.0;          // before this the controller only estimates (robot supported)
+  double estimator_lambda = 1.0;      // Appendix C regularisation weight (m²)
+  bool use_truth_state = false;       // comparison runs only: control on the world's true state
   double dt = 1.0 / 1500.0;
 };
 
@@ -40,21 +41,25 @@ class StandBehavior : public RobotSoftware {
  public:
   explicit StandBehavior(StandOptions options);
   void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept override;
+  void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
   // telemetry of the last tick (robot-side values only)
-  static constexpr int kTelemetry = 17;
+  static constexpr int kTelemetry = 29;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   const RobotModel& model() const { return *model_; }
   const WboscController& controller() const { return *controller_; }
+  const StateEstimator& estimator() const { return *estimator_; }
 
  private:
   StandOptions opt_;
   std::unique_ptr<RobotModel> model_;
-  std::unique_ptr<SimpleEstimator> estimator_;
+  std::unique_ptr<StateEstimator> estimator_;
   std::unique_ptr<WboscController> controller_;
   Eigen::Vector3d com_des_ = Eigen::Vector3d::Zero();
   bool released_ = false;
+  Eigen::VectorXd truth_q_, truth_v_;
+  bool have_truth_ = false;
   Eigen::Matrix<double, kTelemetry, 1> telemetry_ = Eigen::Matrix<double, kTelemetry, 1>::Zero();
 };
 

@@ -61,6 +61,7 @@ struct SimConfig {
   double log_rate = 500.0;
   std::uint64_t seed = 0;
   bool ideal_torque = false;   // bypass the SEA: the motor torque equals the reference (ideal torque source)
+  bool truth_to_robot = false; // comparison runs: hand the true state to the robot software
 };
 
 class Simulation {
@@ -165,6 +166,7 @@ class Simulation {
   DelayQueue<ContactMsg> contact_q_;
   DelayQueue<CommandMsg> command_q_;
   JointVector dsp_tau_sensor_, dsp_motor_vel_, motor_cmd_;
+  Eigen::VectorXd truth_q_, truth_v_;
   CommandMsg dsp_command_;
   Eigen::Vector3d gyro_bias_ = Eigen::Vector3d::Zero();
   std::array<bool, kMaxContacts> contact_state_{};

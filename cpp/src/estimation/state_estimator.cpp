@@ -1,0 +1,229 @@
+#include "wbosc/estimation/state_estimator.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace wbosc {
+
+namespace es = estimator_status;
+
+namespace {
+
+Eigen::Matrix3d expSO3(const Eigen::Vector3d& w) {
+  const double a = w.norm();
+  if (!(a > 1e-15)) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
+}
+
+Eigen::Matrix3d orthonormal(const Eigen::Matrix3d& R) { return Eigen::Quaterniond(R).normalized().toRotationMatrix(); }
+
+}  // namespace
+
+StateEstimator::StateEstimator(const RobotModel& model, StateEstimatorOptions options) : opt_(std::move(options)) {
+  na_ = model.numActuated();
+  n_leds_ = static_cast<int>(opt_.led_pattern.size());
+  if (n_leds_ < 3) throw std::invalid_argument("StateEstimator: the LED pattern needs at least 3 LEDs");
+  if (n_leds_ > kMaxLeds) throw std::invalid_argument("StateEstimator: at most 12 LEDs are supported");
+  if (!(opt_.lambda >= 0.0)) throw std::invalid_argument("StateEstimator: lambda must be >= 0");
+  for (const auto& p : opt_.led_pattern) centre_ += p;
+  centre_ /= n_leds_;
+  for (int i = 0; i < n_leds_; ++i) z_[static_cast<std::size_t>(i)] = opt_.led_pattern[static_cast<std::size_t>(i)] - centre_;
+  q_ = model.neutralConfiguration();
+  v_ = Eigen::VectorXd::Zero(model.nv());
+}
+
+void StateEstimator::addGyro(double stamp, const Eigen::Vector3d& w) noexcept {
+  if (!w.allFinite() || !std::isfinite(stamp) || stamp <= gyro_last_) return;
+  const double dt = gyro_last_ < 0 ? 0.0 : stamp - gyro_last_;
+  gyro_last_ = stamp;
+  gyro_t_[static_cast<std::size_t>(gyro_head_)] = stamp;
+  gyro_w_[static_cast<std::size_t>(gyro_head_)] = w;
+  gyro_head_ = (gyro_head_ + 1) % kHistory;
+  gyro_count_ = std::min(gyro_count_ + 1, kHistory);
+  const Eigen::Matrix3d step = expSO3(w * dt);
+  R_now_ = orthonormal(R_now_ * step);
+  R_gyro_ = orthonormal(R_gyro_ * step);
+}
+
+// R propagated with the gyro samples from time `from` to time `to` (each sample ω_j at t_j covers
+// (t_{j−1}, t_j]); exact rotation composition.
+Eigen::Matrix3d StateEstimator::propagate(Eigen::Matrix3d R, double from, double to) const noexcept {
+  double t_prev = from;
+  for (int k = gyro_count_; k >= 1; --k) {
+    const int idx = (gyro_head_ - k + kHistory) % kHistory;
+    const double t = gyro_t_[static_cast<std::size_t>(idx)];
+    if (t <= from) continue;
+    const double t_end = std::min(t, to);
+    if (t_end > t_prev) R = R * expSO3(gyro_w_[static_cast<std::size_t>(idx)] * (t_end - t_prev));
+    t_prev = t_end;
+    if (t >= to) break;
+  }
+  return orthonormal(R);
+}
+
+// Regularised affine fit (eqs. 52-57): θ = (x, vec(A)) minimising Σ |y_i − x − A z_i|² over the
+// LEDs in `use` plus λ |vec(A) − vec(prior)|². Normal equations solved with a fixed-size LDLT.
+bool StateEstimator::fit(const Eigen::Vector3d* leds, const std::array<bool, kMaxLeds>& use, int n,
+                         const Eigen::Matrix3d* prior, Eigen::Vector3d& x, Eigen::Matrix3d& A) const noexcept {
+  using Mat12 = Eigen::Matrix<double, 12, 12>;
+  using Vec12 = Eigen::Matrix<double, 12, 1>;
+  Mat12 M = Mat12::Zero();
+  Vec12 rhs = Vec12::Zero();
+  int count = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!use[static_cast<std::size_t>(i)]) continue;
+    ++count;
+    const Eigen::Vector3d& z = z_[static_cast<std::size_t>(i)];
+    Eigen::Matrix<double, 3, 12> Ri = Eigen::Matrix<double, 3, 12>::Zero();  // [I3, e_x zᵀ, e_y zᵀ, e_z zᵀ]
+    Ri.leftCols<3>().setIdentity();
+    for (int r = 0; r < 3; ++r) Ri.block<1, 3>(r, 3 + 3 * r) = z.transpose();
+    M.noalias() += Ri.transpose() * Ri;
+    rhs.noalias() += Ri.transpose() * leds[i];
+  }
+  if (count < 3) return false;
+  if (prior && opt_.lambda > 0.0) {
+    M.bottomRightCorner<9, 9>().diagonal().array() += opt_.lambda;
+    for (int r = 0; r < 3; ++r) rhs.segment<3>(3 + 3 * r) += opt_.lambda * prior->row(r).transpose();
+  }
+  Eigen::LDLT<Mat12> ldlt(M);
+  if (ldlt.info() != Eigen::Success) return false;
+  // singular (λ = 0 with coplanar or too few LEDs): the smallest pivot vanishes
+  const auto d = ldlt.vectorD();
+  if (!(d.minCoeff() > 1e-12 * std::max(d.maxCoeff(), 1e-12))) return false;
+  const Vec12 theta = ldlt.solve(rhs);
+  if (!theta.allFinite()) return false;
+  x = theta.head<3>();
+  for (int r = 0; r < 3; ++r) A.row(r) = theta.segment<3>(3 + 3 * r).transpose();
+  return true;
+}
+
+Eigen::Quaterniond StateEstimator::closestQuaternion(const Eigen::Matrix3d& a) noexcept {
+  // Maximise tr(Aᵀ R(q)) over unit q = (w, x, y, z): the quadratic form qᵀ K q below
+  // (Bar-Itzhack 2000); its top eigenvector is the closest-fit quaternion, and R(q) the rotation
+  // closest to A in the Frobenius norm.
+  Eigen::Matrix4d K;
+  K << a(0, 0) + a(1, 1) + a(2, 2), a(2, 1) - a(1, 2), a(0, 2) - a(2, 0), a(1, 0) - a(0, 1),
+      a(2, 1) - a(1, 2), a(0, 0) - a(1, 1) - a(2, 2), a(0, 1) + a(1, 0), a(0, 2) + a(2, 0),
+      a(0, 2) - a(2, 0), a(0, 1) + a(1, 0), -a(0, 0) + a(1, 1) - a(2, 2), a(1, 2) + a(2, 1),
+      a(1, 0) - a(0, 1), a(0, 2) + a(2, 0), a(1, 2) + a(2, 1), -a(0, 0) - a(1, 1) + a(2, 2);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(K);
+  const Eigen::Vector4d q = eig.eigenvectors().col(3);
+  Eigen::Quaterniond out(q[0], q[1], q[2], q[3]);
+  if (!out.coeffs().allFinite() || out.norm() < 0.5) return Eigen::Quaterniond::Identity();
+  return out.normalized();
+}
+
+unsigned StateEstimator::addMocap(double stamp, const Eigen::Vector3d* leds, const bool* visible, int n) noexcept {
+  unsigned st = 0;
+  n = std::min(n, n_leds_);
+  if (!std::isfinite(stamp) || stamp <= frame_stamp_) return es::kRejectedOld;
+  // the replay needs the gyro history back to the frame (and to the previous frame, for the prior)
+  const double oldest = gyro_count_ > 0 ? gyro_t_[static_cast<std::size_t>((gyro_head_ - gyro_count_ + kHistory) % kHistory)] : stamp;
+  if (initialized_ && stamp < oldest) return es::kRejectedOld;  // cannot be replayed to now
+  std::array<bool, kMaxLeds> use{};
+  int count = 0;
+  for (int i = 0; i < n; ++i) {
+    use[static_cast<std::size_t>(i)] = visible[i] && leds[i].allFinite();
+    count += use[static_cast<std::size_t>(i)];
+  }
+  if (count < 3) return es::kUnobservable;
+  Eigen::Matrix3d prior = R_frame_;
+  const bool have_prior = initialized_ && frame_stamp_ >= oldest - 1e-9;
+  if (have_prior) prior = propagate(R_frame_, frame_stamp_, stamp);  // Ã(k|k−p), eq. 58 (exact form)
+  Eigen::Vector3d x;
+  Eigen::Matrix3d A;
+  if (!fit(leds, use, n, have_prior ? &prior : nullptr, x, A)) return es::kUnobservable;
+  // knock out outliers (largest residual first), refit, at most twice
+  for (int pass = 0; pass < 2; ++pass) {
+    int worst = -1;
+    double worst_r = opt_.outlier_threshold;
+    for (int i = 0; i < n; ++i) {
+      if (!use[static_cast<std::size_t>(i)]) continue;
+      const double r = (leds[i] - x - A * z_[static_cast<std::size_t>(i)]).norm();
+      if (r > worst_r) { worst_r = r; worst = i; }
+    }
+    if (worst < 0 || count - 1 < 3) break;
+    use[static_cast<std::size_t>(worst)] = false;
+    --count;
+    st |= es::kOutlierRemoved;
+    if (!fit(leds, use, n, have_prior ? &prior : nullptr, x, A)) return st | es::kUnobservable;
+  }
+  const Eigen::Matrix3d R = closestQuaternion(A).toRotationMatrix();
+  if (!R.allFinite() || !x.allFinite()) return st | es::kUnobservable;
+  // the mocap-only baseline: an unregularised fit when it is well posed, held until the next frame
+  Eigen::Vector3d x0;
+  Eigen::Matrix3d A0;
+  R_mocap_ = fit(leds, use, n, nullptr, x0, A0) ? closestQuaternion(A0).toRotationMatrix() : R;
+  if (!initialized_) R_gyro_ = propagate(R, stamp, gyro_last_ > stamp ? gyro_last_ : stamp);
+  prev_frame_stamp_ = frame_stamp_;
+  x_prev_frame_ = x_frame_;
+  R_frame_ = R;
+  x_frame_ = x;
+  frame_stamp_ = stamp;
+  R_now_ = gyro_last_ > stamp ? propagate(R, stamp, gyro_last_) : R;  // replay to now
+  initialized_ = true;
+  return st | es::kMocapUsed;
+}
+
+void StateEstimator::update(double time, const SensorReadings& in, RobotModel& model) noexcept {
+  const double dt = last_time_ < 0 ? 0.0 : time - last_time_;
+  last_time_ = time;
+  if (in.imu_stamp >= 0) addGyro(in.imu_stamp, in.gyro);
+  status_ = initialized_ ? 0u : es::kNoMocapYet;
+  bool new_frame = false;
+  if (in.mocap_fresh && in.mocap_stamp > last_mocap_seen_) {
+    last_mocap_seen_ = in.mocap_stamp;
+    bool vis[kMaxLeds];
+    for (int i = 0; i < kMaxLeds; ++i) vis[i] = in.led_visible[static_cast<std::size_t>(i)];
+    const unsigned st = addMocap(in.mocap_stamp, in.led.data(), vis, in.num_leds);
+    status_ |= st;
+    if (st & es::kMocapUsed) { status_ &= ~es::kNoMocapYet; new_frame = true; }
+  }
+  if (!initialized_) return;
+  if (in.joint_position.size() == na_ && in.joint_position.allFinite() && in.joint_velocity.allFinite()) {
+    q_.tail(na_) = in.joint_position;
+    v_.tail(na_) = in.joint_velocity;
+  }
+  const Eigen::Quaterniond quat(R_now_);
+  q_.segment<4>(3) = quat.coeffs();
+  v_.segment<3>(3) = in.gyro.allFinite() ? in.gyro : Eigen::Vector3d::Zero();
+  // base linear velocity: legs in contact (Jacobians of the previous model update), else mocap
+  Eigen::Vector3d vb = Eigen::Vector3d::Zero();
+  int feet = 0;
+  if (model.updated()) {
+    v_.head<3>().setZero();
+    for (std::size_t c = 0; c < opt_.foot_frames.size() && static_cast<int>(c) < in.num_contacts; ++c) {
+      if (!in.contact[c]) continue;
+      const Matrix6Xd& J = model.frameJacobian(opt_.foot_frames[c]);
+      const Eigen::Vector3d rest = J.topRows<3>() * v_;
+      vb += -(J.topLeftCorner<3, 3>().transpose() * rest);  // J_v is the base rotation
+      ++feet;
+    }
+  }
+  const double alpha = dt > 0 ? dt / (opt_.velocity_filter + dt) : 1.0;
+  if (feet > 0) {
+    v_world_ += alpha * (R_now_ * (vb / feet) - v_world_);
+  } else if (new_frame && prev_frame_stamp_ >= 0 && frame_stamp_ > prev_frame_stamp_) {
+    const Eigen::Vector3d vm = (x_frame_ - x_prev_frame_) / (frame_stamp_ - prev_frame_stamp_);
+    const double a = (frame_stamp_ - prev_frame_stamp_) / (opt_.velocity_filter + frame_stamp_ - prev_frame_stamp_);
+    v_world_ += a * (vm - v_world_);
+  }
+  // base position: the pattern centre of the frame, carried to now, blended in
+  p_ += v_world_ * dt;
+  if (new_frame) {
+    const Eigen::Vector3d p_frame = x_frame_ - R_frame_ * centre_;
+    const Eigen::Vector3d p_now = p_frame + v_world_ * std::max(0.0, time - frame_stamp_);
+    p_ = have_position_ ? Eigen::Vector3d(p_ + opt_.position_gain * (p_now - p_)) : p_now;
+    have_position_ = true;
+  }
+  if (!p_.allFinite()) p_ = x_frame_ - R_frame_ * centre_;
+  if (!v_world_.allFinite()) v_world_.setZero();
+  q_.head<3>() = p_;
+  v_.head<3>() = R_now_.transpose() * v_world_;
+}
+
+}  // namespace wbosc
