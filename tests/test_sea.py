@@ -13,8 +13,9 @@ def step_response(joint, gains_kind="stance", friction=0.0, tau_ref=2.0, duratio
     m, d, cfg, info = fixed_base_world(lock_links=True, friction=friction)
     j = info.metadata["actuated_joints"].index(joint)
     tc = cfg["torque_control"]
-    stance = _core.JointTorqueGains(tc["stance_kp"][j], tc["stance_ki"][j], tc["kd_motor"][j], tc["integral_limit"])
-    swing = _core.JointTorqueGains(tc["swing_kp"][j], tc["swing_ki"][j], tc["kd_motor"][j], tc["integral_limit"])
+    ff = tc["feedforward"]
+    stance = _core.JointTorqueGains(tc["stance_kp"][j], tc["stance_ki"][j], tc["kd_motor"][j], tc["integral_limit"], ff)
+    swing = _core.JointTorqueGains(tc["swing_kp"][j], tc["swing_ki"][j], tc["kd_motor"][j], tc["integral_limit"], ff)
     ctl = _core.JointTorqueController()
     ctl.set_gains(stance, swing)
     qa, da, qr, dr, act, k = joint_ids(m, joint)
@@ -26,7 +27,7 @@ def step_response(joint, gains_kind="stance", friction=0.0, tau_ref=2.0, duratio
         mujoco.mj_step(m, d)
         out.append(k * (d.qpos[qr] - d.qpos[qa]))
     params = dict(k=k, J=cfg["sea"]["rotor_inertia"][j], b=cfg["sea"]["rotor_damping"][j],
-                  kp=(stance if gains_kind == "stance" else swing).kp, kd=tc["kd_motor"][j])
+                  kp=(stance if gains_kind == "stance" else swing).kp, kd=tc["kd_motor"][j], ff=ff)
     return np.arange(1, len(out) + 1) * dt, np.array(out), params
 
 
@@ -40,15 +41,19 @@ def identify(t, y, target):
     return wn, zeta
 
 
+def static_gain(p):
+    return (p["ff"] + p["kp"]) / (1 + p["kp"])  # τ_s/τ_ref at rest without friction or integral
+
+
 @pytest.mark.parametrize("joint", ["l_abduction", "l_knee", "r_knee"])
 def test_locked_output_step_matches_linear_model(joint):
     t, y, p = step_response(joint)
-    wn, zeta = identify(t, y, 2.0)
+    wn, zeta = identify(t, y, 2.0 * static_gain(p))
     wn_model = _core.JointTorqueController.natural_frequency(p["k"], p["J"], p["kp"])
     zeta_model = _core.JointTorqueController.damping_ratio(p["k"], p["J"], p["kp"], p["kd"], p["b"])
     assert abs(wn / wn_model - 1) < 0.10, (wn, wn_model)
     assert abs(zeta / zeta_model - 1) < 0.10, (zeta, zeta_model)
-    assert abs(y[-1] - 2.0) < 0.01  # no steady error without friction
+    assert abs(y[-1] - 2.0 * static_gain(p)) < 0.01  # the static error of the P loop, nothing else
 
 
 def linear_model_response(t_end, p, ki, tau_ref=2.0, substeps=40, dt=1 / 3000):
@@ -61,7 +66,7 @@ def linear_model_response(t_end, p, ki, tau_ref=2.0, substeps=40, dt=1 / 3000):
         tau_s = p["k"] * theta
         e = tau_ref - tau_s
         integ += e * dt
-        tau_m = tau_ref + p["kp"] * e + ki * integ - p["kd"] * omega
+        tau_m = p["ff"] * tau_ref + p["kp"] * e + ki * integ - p["kd"] * omega
         for _ in range(substeps):
             omega += h * (tau_m - p["k"] * theta - p["b"] * omega) / p["J"]
             theta += h * omega
@@ -81,8 +86,8 @@ def test_gain_schedule_changes_response_as_predicted():
         t, y, p = step_response("r_hip", kind, duration=0.05)
         model = linear_model_response(t[-1], p, ki)[: len(y)]
         assert np.sqrt(np.mean((y - model) ** 2)) < 0.1, kind  # within 5 % of the 2 N·m step
-        w_sim[kind] = identify(t, y, 2.0)[0]
-        w_model[kind] = identify(t, model, 2.0)[0]
+        w_sim[kind] = identify(t, y, y[-1])[0]
+        w_model[kind] = identify(t, model, model[-1])[0]
     ratio_sim = w_sim["swing"] / w_sim["stance"]
     ratio_model = w_model["swing"] / w_model["stance"]
     assert ratio_sim > 1.03  # the swing gains make the loop faster
@@ -90,14 +95,17 @@ def test_gain_schedule_changes_response_as_predicted():
 
 
 def test_integral_gain_on_swing_removes_friction_error():
-    """With rotor stiction, the stance (P only) loop keeps an error of about friction/(1+Kp);
-    the swing loop's integral removes it (why Sec. IV-A turns it on for swing legs)."""
-    _, y_st, p = step_response("r_knee", "stance", friction=3.0, tau_ref=10.0, duration=1.0)
-    _, y_sw, _ = step_response("r_knee", "swing", friction=3.0, tau_ref=10.0, duration=1.0)
+    """With rotor stiction, the stance (P only) loop keeps a static error of
+    ((1 − f) τ_ref + friction)/(1 + Kp); the swing loop's integral works it off (why Sec. IV-A
+    turns it on for swing legs)."""
+    _, y_st, p = step_response("r_knee", "stance", friction=3.0, tau_ref=10.0, duration=3.0)
+    _, y_sw, _ = step_response("r_knee", "swing", friction=3.0, tau_ref=10.0, duration=3.0)
     err_stance, err_swing = abs(10.0 - y_st[-1]), abs(10.0 - y_sw[-1])
     assert err_stance > 0.05
-    assert err_stance <= 3.0 / (1 + p["kp"]) + 0.05
-    assert err_swing < 0.3 * err_stance
+    assert err_stance <= (10.0 * (1 - p["ff"]) + 3.0) / (1 + p["kp"]) + 0.05
+    # the integral (time constant (1 + Kp)/Ki, 7 s for Table I's right knee) works it off
+    assert err_swing < 0.5 * err_stance
+    assert abs(10.0 - y_sw[len(y_sw) // 3]) > err_swing
 
 
 def test_sea_does_not_gain_energy_with_zero_command():

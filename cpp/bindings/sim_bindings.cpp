@@ -64,9 +64,12 @@ void bindSim(nb::module_& mod) {
   nb::class_<JointTorqueGains>(mod, "JointTorqueGains")
       .def(nb::init<>())
       .def("__init__",
-           [](JointTorqueGains* g, double kp, double ki, double kd, double lim) { new (g) JointTorqueGains{kp, ki, kd, lim}; },
-           "kp"_a, "ki"_a, "kd_motor"_a, "integral_limit"_a = 20.0)
+           [](JointTorqueGains* g, double kp, double ki, double kd, double lim, double ff) {
+             new (g) JointTorqueGains{kp, ff, ki, kd, lim};
+           },
+           "kp"_a, "ki"_a, "kd_motor"_a, "integral_limit"_a = 20.0, "feedforward"_a = 1.0)
       .def_rw("kp", &JointTorqueGains::kp)
+      .def_rw("feedforward", &JointTorqueGains::feedforward)
       .def_rw("ki", &JointTorqueGains::ki)
       .def_rw("kd_motor", &JointTorqueGains::kd_motor)
       .def_rw("integral_limit", &JointTorqueGains::integral_limit);
@@ -194,7 +197,8 @@ void bindSim(nb::module_& mod) {
 #define F(name) so.def_rw(#name, &StandOptions::name);
   F(urdf) F(armature) F(left_foot) F(right_foot) F(led_pattern) F(kp) F(ki) F(kd) F(com_height)
   F(internal_force) F(internal_force_gain) F(internal_force_feedback) F(internal_force_statics) F(torque_limit)
-  F(release_time) F(dt) F(estimator_lambda) F(use_truth_state)
+  F(release_time) F(dt) F(estimator_lambda) F(use_truth_state) F(ellipse_ax) F(ellipse_az) F(ellipse_period)
+  F(ellipse_start) F(left_normal) F(right_normal) F(friction)
 #undef F
 
   using wbosc::StandBehavior;

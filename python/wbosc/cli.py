@@ -29,7 +29,7 @@ def _cmd_run(args) -> int:
     pushes = [_parse_push(p) for p in args.push]
     metrics = EXPERIMENTS[args.experiment].run(out=out, seed=args.seed, duration=args.duration,
                                                video=not args.no_video, quiet=args.quiet, world=world,
-                                               pushes=pushes, state=args.state)
+                                               pushes=pushes, state=args.state, variant=args.variant)
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
     print(f"run folder: {out.resolve()}")
@@ -77,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--quiet", action="store_true", help="print only the run folder")
     pr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a world configuration key (config/world.toml), e.g. sensors.mocap.delay=0.01")
+    pr.add_argument("--variant", default=None, help="sub-experiment (wedge: hold, ellipse, impedance, ff20, fb20, ff45)")
     pr.add_argument("--state", choices=["estimator", "truth"], default="estimator",
                     help="what the controller uses: the estimator (default) or, for comparison only, the true state")
     pr.add_argument("--push", action="append", default=[], metavar="START,DURATION,FX,FY,FZ",

@@ -11,7 +11,7 @@ const char* kNames[StandBehavior::kTelemetry] = {
     "internal_force_ref", "internal_force_measured", "internal_force_predicted", "status", "released",
     "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
     "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "estimator_status",
-    "est_com_vx", "est_com_vy", "est_com_vz"};
+    "est_com_vx", "est_com_vy", "est_com_vz", "statics_internal_force", "contact_violations", "min_friction_margin"};
 }
 
 const char* StandBehavior::telemetryName(int i) { return kNames[i]; }
@@ -31,8 +31,10 @@ StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
   WboscOptions wo;
   wo.dt = opt_.dt;
   wo.torque_limit = opt_.torque_limit;
-  controller_ = std::make_unique<WboscController>(*model_, std::vector<ContactSpec>{{opt_.left_foot}, {opt_.right_foot}},
-                                                  tasks, wo);
+  controller_ = std::make_unique<WboscController>(
+      *model_,
+      std::vector<ContactSpec>{{opt_.left_foot, opt_.left_normal, opt_.friction}, {opt_.right_foot, opt_.right_normal, opt_.friction}},
+      tasks, wo);
   Task& com = controller_->task(0);
   Task& body = controller_->task(1);
   com.kp << opt_.kp[0], opt_.kp[1];
@@ -70,15 +72,39 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
   if (state_ok) {
     if (!released_ && time >= opt_.release_time) {
       released_ = true;
-      com_des_ = model_->comPosition();
-      if (opt_.com_height > 0) com_des_[2] = opt_.com_height;
+      release_at_ = time;
+      com_release_ = model_->comPosition();
+      if (opt_.com_height > 0) com_release_[2] = opt_.com_height;
       controller_->resetIntegrals();
+      first_released_tick_ = true;
     }
     if (released_) {
       Task& com = controller_->task(0);
+      com_des_ = com_release_;
+      com.desired_velocity.setZero();
+      com.desired_acceleration.setZero();
+      const double te = time - release_at_ - opt_.ellipse_start;
+      if ((opt_.ellipse_ax != 0.0 || opt_.ellipse_az != 0.0) && te > 0.0 && opt_.ellipse_period > 0.0) {
+        const double w = 2.0 * M_PI / opt_.ellipse_period, ph = w * te;
+        com_des_[0] += opt_.ellipse_ax * std::sin(ph);
+        com_des_[2] += opt_.ellipse_az * (std::cos(ph) - 1.0);
+        com.desired_velocity << opt_.ellipse_ax * w * std::cos(ph), -opt_.ellipse_az * w * std::sin(ph);
+        com.desired_acceleration << -opt_.ellipse_ax * w * w * std::sin(ph), -opt_.ellipse_az * w * w * std::cos(ph);
+      }
       com.desired_position << com_des_[0], com_des_[2];
       controller_->task(1).desired_rotation.setIdentity();
       if (in.spring_torque.size() == model_->numActuated()) controller_->measured_joint_torque = in.spring_torque;
+      if (first_released_tick_) {
+        // method 1 of Sec. IV-B at the release state, reported beside the reference in use
+        first_released_tick_ = false;
+        const InternalForceMode mode = controller_->internal_force_mode;
+        const double reference = controller_->internal_force_reference[0];
+        controller_->internal_force_mode = InternalForceMode::kStatics;
+        if (controller_->compute(*model_) == Status::kOk) statics_force_ = controller_->internal_force_reference[0];
+        controller_->internal_force_mode = mode;
+        if (mode != InternalForceMode::kStatics) controller_->internal_force_reference[0] = reference;
+        controller_->resetIntegrals();
+      }
       status = controller_->compute(*model_);
       out.torque = controller_->torque();
     }
@@ -97,6 +123,9 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
   telemetry_.segment<4>(21) = Eigen::Quaterniond(estimator_->mocapOnlyRotation()).coeffs();
   telemetry_[25] = static_cast<double>(estimator_->status());
   telemetry_.segment<3>(26) = model_->updated() ? model_->comVelocity() : Eigen::Vector3d::Zero();
+  telemetry_[29] = statics_force_;
+  telemetry_[30] = static_cast<double>(controller_->contactViolations());
+  telemetry_[31] = controller_->frictionMargin().size() ? controller_->frictionMargin().minCoeff() : 0.0;
 }
 
 }  // namespace wbosc

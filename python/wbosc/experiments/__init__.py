@@ -1,6 +1,6 @@
 """Experiments: one module per experiment (config -> run -> log -> metrics -> plots)."""
 from __future__ import annotations
 
-from . import drop, stand
+from . import drop, stand, wedge
 
-EXPERIMENTS = {"drop": drop, "stand": stand}
+EXPERIMENTS = {"drop": drop, "stand": stand, "wedge": wedge}

@@ -33,6 +33,13 @@ DEFAULTS = {
     "torque_limit": [50.0, 150.0, 150.0, 50.0, 150.0, 150.0],
     "estimator_lambda": 1.0,       # m², Appendix C regularisation (docs/estimation.md)
     "state": "estimator",          # estimator | truth (comparison only: the controller sees the true state)
+    "foot_y": 0.1397,              # m, lateral foot position (hip width by default)
+    "terrain": None,               # world override (wedge experiment)
+    "feet": None,                  # explicit foot-point targets [[x,y,z],[x,y,z]] (left, right)
+    "normals": [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]],
+    "friction": 0.8,               # the controller's friction coefficient (feasibility, statics)
+    "internal_force_statics": False,
+    "ellipse": None,               # {"ax", "az", "period", "start"}: CoM on an ellipse (Fig. 8b)
 }
 
 
@@ -52,11 +59,19 @@ def make_robot(info, params, release_time):
     opt.release_time = release_time
     opt.estimator_lambda = params["estimator_lambda"]
     opt.use_truth_state = params["state"] == "truth"
+    opt.left_normal, opt.right_normal = (np.asarray(n, dtype=float) for n in params["normals"])
+    opt.friction = params["friction"]
+    opt.internal_force_statics = params["internal_force_statics"]
+    if params.get("ellipse"):
+        e = params["ellipse"]
+        opt.ellipse_ax, opt.ellipse_az, opt.ellipse_period, opt.ellipse_start = e["ax"], e["az"], e["period"], e["start"]
     return _core.StandBehavior(opt)
 
 
 def start_pose(info, p):
-    q0 = world_mod.split_stance_pose(info, p["split"], p["com_height_offset"])
+    if p.get("feet") is not None:
+        return world_mod.stance_pose(info, p["feet"][0], p["feet"][1])
+    q0 = world_mod.split_stance_pose(info, p["split"], p["com_height_offset"], p.get("foot_y", 0.1397))
     q0[2] += info.metadata["foot_sphere_radius"] + 0.002  # sphere bottoms just above the floor
     return q0
 
@@ -69,6 +84,8 @@ def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dic
     if not np.isfinite(duration) or duration <= 0:
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
     cfg = config_mod.merge(world_mod.default_world_config(), {"planarizer": {"enabled": True}})
+    if p.get("terrain"):
+        cfg = config_mod.merge(cfg, {"terrain": p["terrain"]})
     if world:
         cfg = config_mod.merge(cfg, world)
     pushes = world_mod.validate_pushes(pushes)

@@ -62,9 +62,10 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
     sc.servo_period = lat["servo_period"]
     sc.link_delay = lat["link_delay"]
     sc.torque_rate = tc["rate"]
-    sc.stance_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"])
+    ff = tc["feedforward"]
+    sc.stance_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff)
                        for kp, ki, kd in zip(tc["stance_kp"], tc["stance_ki"], tc["kd_motor"])]
-    sc.swing_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"])
+    sc.swing_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff)
                       for kp, ki, kd in zip(tc["swing_kp"], tc["swing_ki"], tc["kd_motor"])]
     sens = _core.SensorConfig()
     je, me, st, imu, mc, ct = (s["joint_encoder"], s["motor_encoder"], s["spring_torque"], s["imu"], s["mocap"],
@@ -86,30 +87,36 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
     return sc
 
 
-def split_stance_pose(info, split: float, com_height_offset: float = 0.0):
-    """Pinocchio q with the left foot `split` m ahead of the right (fore-aft split stance), both
-    feet on z = 0, torso upright: solved by a few Gauss-Newton steps on the leg kinematics."""
+def stance_pose(info, left_foot, right_foot, base_xy=(0.0, 0.0)):
+    """Pinocchio q with the foot points at the given world positions and the torso upright above
+    base_xy: Gauss-Newton on the leg kinematics (unknowns: base height and the six joints)."""
     model = info.robot_model()
     q = model.neutral_configuration()
     q[7:] = info.metadata["crouched_pose"]
-    q[2] = 0.8
-    targets = {"lfoot": np.array([split / 2, 0.1397, 0.0]), "rfoot": np.array([-split / 2, -0.1397, 0.0])}
-    # base z is the unknown that puts the feet on the ground; solve joints for the foot x, z (and y)
-    for _ in range(50):
+    q[0], q[1], q[2] = base_xy[0], base_xy[1], 0.8
+    targets = {"lfoot": np.asarray(left_foot, float), "rfoot": np.asarray(right_foot, float)}
+    for _ in range(60):
         model.update(q, np.zeros(model.nv))
         err, rows = [], []
         for f, p in targets.items():
-            e = p - model.frame_position(f)
-            e[2] += 0.0
-            err.append(e)
+            err.append(p - model.frame_position(f))
             J = model.frame_jacobian(f)[:3]
-            rows.append(np.hstack([J[:, 2:3], J[:, 6:]]))  # unknowns: base z and the joints
+            rows.append(np.hstack([J[:, 2:3], J[:, 6:]]))
         e = np.concatenate(err)
         if np.linalg.norm(e) < 1e-10:
             break
         dx = np.linalg.lstsq(np.vstack(rows), e, rcond=None)[0]
         q[2] += dx[0]
         q[7:] += dx[1:]
+    lo, hi = model.joint_lower_limits, model.joint_upper_limits
+    if np.linalg.norm(e) > 1e-6 or np.any(q[7:] < lo) or np.any(q[7:] > hi):
+        raise InputError("the requested foot placement is not reachable within the joint limits")
+    return q
+
+
+def split_stance_pose(info, split: float, com_height_offset: float = 0.0, foot_y: float = 0.1397):
+    """Left foot `split` m ahead of the right on flat ground."""
+    q = stance_pose(info, [split / 2, foot_y, 0.0], [-split / 2, -foot_y, 0.0])
     q[2] += com_height_offset
     return q
 

@@ -1,12 +1,15 @@
 // The joint-level SEA torque controller that runs on each joint's DSP (paper Sec. III-B, IV-A):
 // PI on the spring torque with motor-velocity feedback (passivity-based, Vallery et al.),
-//   τ_motor = τ_ref + Kp (τ_ref − τ_s) + Ki ∫(τ_ref − τ_s) dt − Kd θ̇_motor,
+//   τ_motor = f τ_ref + Kp (τ_ref − τ_s) + Ki ∫(τ_ref − τ_s) dt − Kd θ̇_motor,
+// with a feedforward weight f (1 in Vallery's form; the world's default is set in config/world.toml).
+// Static accuracy without friction: τ_s = (f + Kp)/(1 + Kp) τ_ref.
 // with the gain schedule of Sec. IV-A: the integral gain is on for swing-leg joints and off for
 // stance-leg joints. It sees only its own joint.
 //
 // Locked output, rotor inertia J, spring k, rotor damping b: the torque loop is the second-order
 //   τ̈_s + ((b + Kd)/J) τ̇_s + (k (1 + Kp)/J) τ_s = (k (1 + Kp)/J) τ_ref   (Ki = 0),
-// so ω_n = √(k(1+Kp)/J) and ζ = (b + Kd) / (2 J ω_n).
+// (right-hand side ((f + Kp)/(1 + Kp)) of that for f ≠ 1), so ω_n = √(k(1+Kp)/J) and
+// ζ = (b + Kd) / (2 J ω_n).
 #pragma once
 
 #include <algorithm>
@@ -16,6 +19,7 @@ namespace wbosc {
 
 struct JointTorqueGains {
   double kp = 0.0;             // dimensionless
+  double feedforward = 1.0;    // weight of τ_ref passed straight to the motor (1: passivity form)
   double ki = 0.0;             // 1/s
   double kd_motor = 0.0;       // N·m·s/rad
   double integral_limit = 20;  // N·m·s
@@ -40,7 +44,7 @@ class JointTorqueController {
     } else {
       integral_ = 0.0;
     }
-    return tau_ref + g.kp * e + g.ki * integral_ - g.kd_motor * motor_velocity;
+    return g.feedforward * tau_ref + g.kp * e + g.ki * integral_ - g.kd_motor * motor_velocity;
   }
 
   static double naturalFrequency(double stiffness, double rotor_inertia, double kp) {

@@ -26,6 +26,13 @@ struct StandOptions {
   Eigen::Vector4d ki = Eigen::Vector4d(5, 20, 20, 35);
   Eigen::Vector4d kd = Eigen::Vector4d(20, 10, 15, 10);
   double com_height = -1.0;           // desired CoM height (m); < 0: the height at release
+  // CoM set point: held, or moving on an ellipse in the sagittal (x, z) plane around the release
+  // point: (x, z) = c + (a_x sin φ, a_z (cos φ − 1)), φ = 2π t / period (Fig. 8b)
+  double ellipse_ax = 0.0, ellipse_az = 0.0, ellipse_period = 4.0, ellipse_start = 0.5;
+  // contacts: surface normals (world, pointing into the robot) and friction, for the contact
+  // feasibility check and the statics reference
+  Eigen::Vector3d left_normal = Eigen::Vector3d::UnitZ(), right_normal = Eigen::Vector3d::UnitZ();
+  double friction = 0.8;
   double internal_force = 0.0;        // F_int,ref (N), positive pushes the feet apart
   double internal_force_gain = 0.0;   // K_F
   bool internal_force_feedback = false;
@@ -44,7 +51,7 @@ class StandBehavior : public RobotSoftware {
   void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
   // telemetry of the last tick (robot-side values only)
-  static constexpr int kTelemetry = 29;
+  static constexpr int kTelemetry = 32;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   const RobotModel& model() const { return *model_; }
@@ -56,8 +63,9 @@ class StandBehavior : public RobotSoftware {
   std::unique_ptr<RobotModel> model_;
   std::unique_ptr<StateEstimator> estimator_;
   std::unique_ptr<WboscController> controller_;
-  Eigen::Vector3d com_des_ = Eigen::Vector3d::Zero();
-  bool released_ = false;
+  Eigen::Vector3d com_des_ = Eigen::Vector3d::Zero(), com_release_ = Eigen::Vector3d::Zero();
+  double release_at_ = 0.0, statics_force_ = 0.0;
+  bool released_ = false, first_released_tick_ = false;
   Eigen::VectorXd truth_q_, truth_v_;
   bool have_truth_ = false;
   Eigen::Matrix<double, kTelemetry, 1> telemetry_ = Eigen::Matrix<double, kTelemetry, 1>::Zero();
