@@ -44,6 +44,7 @@ add_library(wbosc SHARED
   cpp/src/control/wbosc_controller.cpp
   cpp/src/estimation/state_estimator.cpp
   cpp/src/behavior/stand_behavior.cpp
+  cpp/src/planning/phase_space_planner.cpp
 )
 add_library(wbosc::wbosc ALIAS wbosc)
 target_include_directories(wbosc PUBLIC

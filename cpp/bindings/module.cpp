@@ -17,6 +17,9 @@
 
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/conventions.hpp"
+#include "wbosc/planning/phase_space_planner.hpp"
+#include <nanobind/stl/shared_ptr.h>
+#include <nanobind/stl/complex.h>
 #include "wbosc/model/robot_model.hpp"
 #include "wbosc/status.hpp"
 
@@ -383,6 +386,94 @@ NB_MODULE(_core, mod) {
   conv.def("mujoco_to_pinocchio_bias", &c::mujocoToPinocchioBias, "qpos"_a, "qvel"_a, "mass_matrix"_a, "bias"_a);
 
   bindSim(mod);
+
+  // ------------------------------------------------------------------ planning
+  nb::class_<wbosc::HeightSurface>(mod, "HeightSurface")
+      .def("evaluate",
+           [](const wbosc::HeightSurface& s, double x, double y) {
+             double h, hx, hy, hxx, hxy, hyy;
+             s.evaluate(x, y, h, hx, hy, hxx, hxy, hyy);
+             return std::vector<double>{h, hx, hy, hxx, hxy, hyy};
+           },
+           "x"_a, "y"_a, "[h, h_x, h_y, h_xx, h_xy, h_yy]")
+      .def("height", &wbosc::HeightSurface::height, "x"_a, "y"_a);
+  nb::class_<wbosc::FlatSurface, wbosc::HeightSurface>(mod, "FlatSurface").def(nb::init<double>(), "height"_a);
+  nb::class_<wbosc::SlopedSurface, wbosc::HeightSurface>(mod, "SlopedSurface")
+      .def(nb::init<double, double, double>(), "h0"_a, "slope_x"_a, "slope_y"_a);
+  nb::class_<wbosc::PiecewiseSurface, wbosc::HeightSurface>(mod, "PiecewiseSurface")
+      .def(nb::init<double, double, double, double, double, double>(), "h_low"_a, "rise"_a, "x0"_a, "x1"_a, "x2"_a, "x3"_a);
+
+  nb::class_<wbosc::PipState>(mod, "PipState")
+      .def(nb::init<>())
+      .def("__init__", [](wbosc::PipState* s, double x, double dx, double y, double dy) { new (s) wbosc::PipState{x, dx, y, dy}; },
+           "x"_a, "dx"_a, "y"_a, "dy"_a)
+      .def_rw("x", &wbosc::PipState::x)
+      .def_rw("dx", &wbosc::PipState::dx)
+      .def_rw("y", &wbosc::PipState::y)
+      .def_rw("dy", &wbosc::PipState::dy);
+  nb::class_<wbosc::PrismaticInvertedPendulum>(mod, "PrismaticInvertedPendulum")
+      .def(nb::init<const wbosc::HeightSurface&, double, double>(), "surface"_a, "step"_a = 4e-3, "gravity"_a = 9.81,
+           nb::keep_alive<1, 2>())
+      .def("acceleration",
+           [](const wbosc::PrismaticInvertedPendulum& p, const wbosc::PipState& s, const Eigen::Vector3d& foot) {
+             double ax, ay;
+             p.acceleration(s, foot[0], foot[1], foot[2], ax, ay);
+             return Eigen::Vector2d(ax, ay);
+           })
+      .def("integrate",
+           [](const wbosc::PrismaticInvertedPendulum& p, const wbosc::PipState& s, const Eigen::Vector3d& foot,
+              double duration) { return p.integrate(s, foot[0], foot[1], foot[2], duration); },
+           "state"_a, "foot"_a, "duration"_a);
+  nb::class_<wbosc::PlannerParams> pp(mod, "PlannerParams");
+  pp.def(nb::init<>());
+#define F(name) pp.def_rw(#name, &wbosc::PlannerParams::name);
+  F(t_prime_x) F(t_prime_y) F(kappa_x) F(kappa_y) F(goal_x) F(goal_y) F(step_period) F(max_step_x) F(min_step_y)
+  F(max_step_y) F(min_switch_velocity) F(max_extension) F(extension_step) F(max_iterations) F(tolerance)
+  F(derivative_step) F(want_path)
+#undef F
+  nb::class_<wbosc::PlanResult>(mod, "PlanResult")
+      .def_ro("converged", &wbosc::PlanResult::converged)
+      .def_ro("iterations", &wbosc::PlanResult::iterations)
+      .def_ro("clamped", &wbosc::PlanResult::clamped)
+      .def_ro("extension", &wbosc::PlanResult::extension)
+      .def_ro("switch_state", &wbosc::PlanResult::switch_state)
+      .def_ro("footstep", &wbosc::PlanResult::footstep)
+      .def_ro("velocity_reversal", &wbosc::PlanResult::velocity_reversal)
+      .def_ro("next_switch_velocity", &wbosc::PlanResult::next_switch_velocity)
+      .def_prop_ro("path", [](const wbosc::PlanResult& r) {
+        Eigen::MatrixXd m(r.path_size, 4);
+        for (int i = 0; i < r.path_size; ++i) m.row(i) = r.path[static_cast<std::size_t>(i)].transpose();
+        return m;
+      });
+  nb::class_<wbosc::PhaseSpacePlanner>(mod, "PhaseSpacePlanner")
+      .def(nb::init<const wbosc::PrismaticInvertedPendulum&>(), "pip"_a, nb::keep_alive<1, 2>())
+      .def("plan", &wbosc::PhaseSpacePlanner::plan, "now"_a, "stance"_a, "time_to_switch"_a, "swing_side"_a,
+           "z_next"_a, "params"_a);
+  mod.def(
+      "step_to_step",
+      [](double h, double T, double tp, double kappa, double g) {
+        const auto r = wbosc::stepToStepMatrix(h, T, tp, kappa, g);
+        return std::make_pair(Eigen::Matrix2d(r.A_prime), Eigen::Vector2cd(r.eigenvalues));
+      },
+      "height"_a, "period"_a, "t_prime"_a, "kappa"_a, "gravity"_a = 9.81,
+      "Step-to-step matrix A' and its eigenvalues (eqs. 20-26, sign of κ as in docs/equations.md).");
+  mod.def(
+      "bench_planner",
+      [](const wbosc::PhaseSpacePlanner& planner, const wbosc::PipState& s, const Eigen::Vector3d& stance, double tsw,
+         const wbosc::PlannerParams& p, int n) {
+        std::vector<double> out;
+        out.reserve(static_cast<std::size_t>(n));
+        using clock = std::chrono::steady_clock;
+        for (int i = 0; i < n; ++i) {
+          const auto t0 = clock::now();
+          const auto r = planner.plan(s, stance, tsw, -1, 0.0, p);
+          const auto t1 = clock::now();
+          (void)r;
+          out.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+        }
+        return out;
+      },
+      "planner"_a, "state"_a, "stance"_a, "time_to_switch"_a, "params"_a, "samples"_a = 2000);
 
   mod.def("bench_tick", &benchTick, "model"_a, "controller"_a, "q"_a, "v"_a, "samples"_a = 5000,
           "Time one full tick (model update + controller), the controller alone and the Pinocchio dynamics floor.");

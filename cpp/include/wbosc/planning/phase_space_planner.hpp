@@ -1,0 +1,152 @@
+// The prismatic inverted pendulum (PIP, paper Appendix B), height surfaces z = h(x, y), the
+// phase-space "constant time to velocity reversal" foot placement planner (Sec. V) and its
+// linear stability analysis (Sec. V-B, eqs. 12-26). Eigen only; real-time safe (bounded work,
+// no allocation) so the planner can run inside the servo tick.
+//
+// PIP (eqs. 45-51): with the stance foot at p = (x_p, y_p, z_p) and the CoM on the surface,
+//   z = h(x, y) − z_p,   ẍ = (g + z̈)/z (x − x_p),   ÿ = (g + z̈)/z (y − y_p),
+//   z̈ = [h_xx ẋ² + 2 h_xy ẋ ẏ + h_yy ẏ² + (g/z)(h_x (x − x_p) + h_y (y − y_p))]
+//        / [1 − (h_x (x − x_p) + h_y (y − y_p))/z].
+// Corrections (docs/equations.md): eq. 50 prints g/z in the denominator (dimensionally a 1/s²
+// where 1/m is needed; eq. 51 has it right); eq. 48 omits the mixed term 2 h_xy ẋ ẏ (zero on the
+// paper's surfaces, which vary along x only); eq. 49 says "plugging (44) into (47)" for (45) into (48).
+// Integration: classical RK4 with a fixed step (default 4 ms, ω·dt ≈ 0.013; the footstep agrees
+// with the analytic linear pendulum to 1e-6 m, tested).
+//
+// Planner: from the current CoM state, integrate to the nominal switch; then Newton's method with
+// numerical derivatives finds the next footstep such that the CoM velocity is zero t′ after the
+// switch (x and y with their own t′); the goal bias adds κ (x_switch − x_goal) (the sign that gives
+// Table II's eigenvalues; eq. 19 prints the opposite); the step is clamped to the reachable box;
+// the hybrid rule extends the swing when the velocity at the following switch would be too small.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <array>
+#include <memory>
+
+namespace wbosc {
+
+// ---------------------------------------------------------------- height surfaces
+class HeightSurface {
+ public:
+  virtual ~HeightSurface() = default;
+  // h, and its first and second partial derivatives at (x, y)
+  virtual void evaluate(double x, double y, double& h, double& hx, double& hy, double& hxx, double& hxy,
+                        double& hyy) const noexcept = 0;
+  double height(double x, double y) const noexcept {
+    double h, a, b, c, d, e;
+    evaluate(x, y, h, a, b, c, d, e);
+    return h;
+  }
+};
+
+class FlatSurface : public HeightSurface {
+ public:
+  explicit FlatSurface(double h) : h_(h) {}
+  void evaluate(double, double, double& h, double& hx, double& hy, double& hxx, double& hxy, double& hyy) const noexcept override {
+    h = h_; hx = hy = hxx = hxy = hyy = 0.0;
+  }
+ private:
+  double h_;
+};
+
+class SlopedSurface : public HeightSurface {
+ public:
+  SlopedSurface(double h0, double gx, double gy) : h0_(h0), gx_(gx), gy_(gy) {}
+  void evaluate(double x, double y, double& h, double& hx, double& hy, double& hxx, double& hxy, double& hyy) const noexcept override {
+    h = h0_ + gx_ * x + gy_ * y; hx = gx_; hy = gy_; hxx = hxy = hyy = 0.0;
+  }
+ private:
+  double h0_, gx_, gy_;
+};
+
+// The paper's rough-terrain surface (Sec. V-A): three constant pieces along x joined by two
+// half-cosine segments (first-order continuous): h_low for x < x0, rising to h_low + rise over
+// [x0, x1], constant until x2, falling back over [x2, x3].
+class PiecewiseSurface : public HeightSurface {
+ public:
+  PiecewiseSurface(double h_low, double rise, double x0, double x1, double x2, double x3)
+      : h_(h_low), d_(rise), x0_(x0), x1_(x1), x2_(x2), x3_(x3) {}
+  void evaluate(double x, double, double& h, double& hx, double& hy, double& hxx, double& hxy, double& hyy) const noexcept override;
+ private:
+  double h_, d_, x0_, x1_, x2_, x3_;
+};
+
+// ---------------------------------------------------------------- the pendulum
+struct PipState {
+  double x = 0, dx = 0, y = 0, dy = 0;
+};
+
+class PrismaticInvertedPendulum {
+ public:
+  explicit PrismaticInvertedPendulum(const HeightSurface& surface, double step = 4e-3, double gravity = 9.81)
+      : surface_(&surface), dt_(step), g_(gravity) {}
+  // Accelerations (ẍ, ÿ) at a state with the stance foot at (xp, yp, zp).
+  void acceleration(const PipState& s, double xp, double yp, double zp, double& ax, double& ay) const noexcept;
+  // Integrate for `duration` (fixed RK4 steps; the last one shortened).
+  PipState integrate(PipState s, double xp, double yp, double zp, double duration) const noexcept;
+  double step() const { return dt_; }
+  double gravity() const { return g_; }
+  const HeightSurface& surface() const { return *surface_; }
+
+ private:
+  const HeightSurface* surface_;
+  double dt_, g_;
+};
+
+// ---------------------------------------------------------------- the planner
+struct PlannerParams {
+  double t_prime_x = 0.185, t_prime_y = 0.18;  // Table II
+  double kappa_x = 0.4, kappa_y = 0.4;         // Table II (sign: see the header comment)
+  double goal_x = 0.0, goal_y = 0.0;
+  double step_period = 0.335;                  // nominal switch-to-switch time (for the hybrid rule)
+  // reachable steps, relative to the CoM at the switch: x in [−max_step_x, max_step_x];
+  // y measured outward on the swing leg's side in [min_step_y, max_step_y]
+  double max_step_x = 0.35, min_step_y = 0.05, max_step_y = 0.40;
+  double min_switch_velocity = 0.0;            // hybrid rule: extend the swing if |v_next| below (m/s)
+  double max_extension = 0.1, extension_step = 0.01;  // s
+  int max_iterations = 20;
+  double tolerance = 1e-7;                     // m/s (a footstep error below 1e-7 m)
+  double derivative_step = 1e-4;               // m
+  bool want_path = false;                      // also sample the predicted CoM path (for plots)
+};
+
+struct PlanResult {
+  bool converged = false;
+  int iterations = 0;
+  bool clamped = false;
+  double extension = 0.0;                      // s added to the swing by the hybrid rule
+  PipState switch_state;                       // predicted state at the switch (♢ of Fig. 4)
+  Eigen::Vector2d footstep = Eigen::Vector2d::Zero();
+  Eigen::Vector2d velocity_reversal = Eigen::Vector2d::Zero();  // predicted (x, y) when ẋ, ẏ = 0 (with want_path)
+  Eigen::Vector2d next_switch_velocity = Eigen::Vector2d::Zero();  // computed when the hybrid rule is on
+  static constexpr int kPath = 64;
+  int path_size = 0;                           // predicted CoM path before and after the switch
+  std::array<Eigen::Vector4d, kPath> path{};   // (t, x, y, phase: 0 before the switch, 1 after)
+};
+
+class PhaseSpacePlanner {
+ public:
+  explicit PhaseSpacePlanner(const PrismaticInvertedPendulum& pip) : pip_(&pip) {}
+  // now: CoM state; stance foot (x, y, z); time to the nominal switch; swing_side +1 if the
+  // swing foot is on the left (y > stance), −1 if on the right; next foot height z_next.
+  PlanResult plan(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch, int swing_side,
+                  double z_next, const PlannerParams& p) const noexcept;
+
+ private:
+  // velocities (ẋ at t′x, ẏ at t′y) after the switch for a footstep; also the positions there
+  Eigen::Vector2d reversalVelocity(const PipState& s, const Eigen::Vector2d& foot, double z, const PlannerParams& p,
+                                   Eigen::Vector2d* position = nullptr) const noexcept;
+  const PrismaticInvertedPendulum* pip_;
+};
+
+// ---------------------------------------------------------------- stability (eqs. 12-26)
+struct StepToStep {
+  Eigen::Matrix2d A_prime;  // closed-loop step-to-step matrix
+  Eigen::Vector2cd eigenvalues;
+};
+// Linear inverted pendulum of height h, step period T, law x_p = x + ẋ coth(ω t′)/ω + κ (x − x_d).
+StepToStep stepToStepMatrix(double height, double period, double t_prime, double kappa, double gravity = 9.81);
+
+}  // namespace wbosc

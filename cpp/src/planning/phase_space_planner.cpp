@@ -1,0 +1,162 @@
+#include "wbosc/planning/phase_space_planner.hpp"
+
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+
+namespace wbosc {
+
+void PiecewiseSurface::evaluate(double x, double, double& h, double& hx, double& hy, double& hxx, double& hxy,
+                                double& hyy) const noexcept {
+  hy = hxy = hyy = 0.0;
+  auto blend = [&](double a, double b, double from, double to) {  // half cosine from `from` to `to`
+    const double L = b - a, s = (x - a) / L;
+    const double c = std::cos(M_PI * s), sn = std::sin(M_PI * s);
+    h = from + (to - from) * 0.5 * (1.0 - c);
+    hx = (to - from) * 0.5 * M_PI / L * sn;
+    hxx = (to - from) * 0.5 * (M_PI / L) * (M_PI / L) * c;
+  };
+  if (x <= x0_) { h = h_; hx = hxx = 0.0; }
+  else if (x < x1_) blend(x0_, x1_, h_, h_ + d_);
+  else if (x <= x2_) { h = h_ + d_; hx = hxx = 0.0; }
+  else if (x < x3_) blend(x2_, x3_, h_ + d_, h_);
+  else { h = h_; hx = hxx = 0.0; }
+}
+
+void PrismaticInvertedPendulum::acceleration(const PipState& s, double xp, double yp, double zp, double& ax,
+                                             double& ay) const noexcept {
+  double h, hx, hy, hxx, hxy, hyy;
+  surface_->evaluate(s.x, s.y, h, hx, hy, hxx, hxy, hyy);
+  const double z = std::max(h - zp, 1e-3);
+  const double lx = s.x - xp, ly = s.y - yp;
+  const double slope = hx * lx + hy * ly;
+  const double denominator = 1.0 - slope / z;
+  double zdd = (hxx * s.dx * s.dx + 2.0 * hxy * s.dx * s.dy + hyy * s.dy * s.dy + g_ / z * slope);
+  zdd = std::abs(denominator) > 1e-6 ? zdd / denominator : 0.0;
+  const double k = (g_ + zdd) / z;
+  ax = k * lx;
+  ay = k * ly;
+}
+
+PipState PrismaticInvertedPendulum::integrate(PipState s, double xp, double yp, double zp, double duration) const noexcept {
+  if (!(duration > 0.0)) return s;
+  const int n = static_cast<int>(std::ceil(duration / dt_ - 1e-9));
+  const double h = duration / n;
+  for (int i = 0; i < n; ++i) {
+    double a1x, a1y, a2x, a2y, a3x, a3y, a4x, a4y;
+    acceleration(s, xp, yp, zp, a1x, a1y);
+    PipState s2{s.x + 0.5 * h * s.dx, s.dx + 0.5 * h * a1x, s.y + 0.5 * h * s.dy, s.dy + 0.5 * h * a1y};
+    acceleration(s2, xp, yp, zp, a2x, a2y);
+    PipState s3{s.x + 0.5 * h * s2.dx, s.dx + 0.5 * h * a2x, s.y + 0.5 * h * s2.dy, s.dy + 0.5 * h * a2y};
+    acceleration(s3, xp, yp, zp, a3x, a3y);
+    PipState s4{s.x + h * s3.dx, s.dx + h * a3x, s.y + h * s3.dy, s.dy + h * a3y};
+    acceleration(s4, xp, yp, zp, a4x, a4y);
+    s.x += h / 6.0 * (s.dx + 2 * s2.dx + 2 * s3.dx + s4.dx);
+    s.y += h / 6.0 * (s.dy + 2 * s2.dy + 2 * s3.dy + s4.dy);
+    s.dx += h / 6.0 * (a1x + 2 * a2x + 2 * a3x + a4x);
+    s.dy += h / 6.0 * (a1y + 2 * a2y + 2 * a3y + a4y);
+  }
+  return s;
+}
+
+Eigen::Vector2d PhaseSpacePlanner::reversalVelocity(const PipState& s, const Eigen::Vector2d& foot, double z,
+                                                    const PlannerParams& p, Eigen::Vector2d* position) const noexcept {
+  const double t1 = std::min(p.t_prime_x, p.t_prime_y), t2 = std::max(p.t_prime_x, p.t_prime_y);
+  const PipState a = pip_->integrate(s, foot[0], foot[1], z, t1);
+  const PipState b = pip_->integrate(a, foot[0], foot[1], z, t2 - t1);
+  const bool x_first = p.t_prime_x <= p.t_prime_y;
+  if (position) *position = {x_first ? a.x : b.x, x_first ? b.y : a.y};
+  return {x_first ? a.dx : b.dx, x_first ? b.dy : a.dy};
+}
+
+PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch,
+                                   int swing_side, double z_next, const PlannerParams& p) const noexcept {
+  PlanResult out;
+  const double g = pip_->gravity();
+  for (double extension = 0.0;; extension += p.extension_step) {
+    out = PlanResult{};
+    out.extension = extension;
+    const PipState sw = pip_->integrate(now, stance[0], stance[1], stance[2], std::max(0.0, time_to_switch + extension));
+    out.switch_state = sw;
+    // initial guess: the linear pendulum's velocity-reversal step, x_p = x + ẋ coth(ω t′)/ω
+    const double z0 = std::max(pip_->surface().height(sw.x, sw.y) - z_next, 0.05);
+    const double w = std::sqrt(g / z0);
+    Eigen::Vector2d foot(sw.x + sw.dx / (w * std::tanh(w * p.t_prime_x)), sw.y + sw.dy / (w * std::tanh(w * p.t_prime_y)));
+    // Newton with a numerical 2x2 Jacobian (x and y couple through z on curved surfaces); the
+    // Jacobian is evaluated once, at the linear-pendulum guess, and reused (the map is monotonic
+    // and nearly linear: a few chord iterations converge)
+    Eigen::Vector2d r = reversalVelocity(sw, foot, z_next, p);
+    Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
+    for (int it = 0; it < p.max_iterations; ++it) {
+      out.iterations = it + 1;
+      if (r.cwiseAbs().maxCoeff() < p.tolerance) { out.converged = true; break; }
+      if (it < 1) {
+        for (int k = 0; k < 2; ++k) {
+          Eigen::Vector2d f2 = foot;
+          f2[k] += p.derivative_step;
+          J.col(k) = (reversalVelocity(sw, f2, z_next, p) - r) / p.derivative_step;
+        }
+      }
+      const double det = J.determinant();
+      if (!(std::abs(det) > 1e-18)) break;
+      foot -= J.inverse() * r;
+      r = reversalVelocity(sw, foot, z_next, p);
+    }
+    if (!out.converged && r.cwiseAbs().maxCoeff() < p.tolerance) out.converged = true;
+    // goal bias: x_p = x_reversal + κ (x_switch − x_goal)
+    foot[0] += p.kappa_x * (sw.x - p.goal_x);
+    foot[1] += p.kappa_y * (sw.y - p.goal_y);
+    // the closest reachable step
+    const Eigen::Vector2d raw = foot;
+    foot[0] = std::clamp(foot[0], sw.x - p.max_step_x, sw.x + p.max_step_x);
+    const double lateral = std::clamp(swing_side * (foot[1] - sw.y), p.min_step_y, p.max_step_y);
+    foot[1] = sw.y + swing_side * lateral;
+    out.clamped = (foot - raw).norm() > 1e-12;
+    out.footstep = foot;
+    // where the velocity reverses (with the final step), and the velocity at the following switch
+    if (p.want_path) {
+      Eigen::Vector2d pos;
+      reversalVelocity(sw, foot, z_next, p, &pos);
+      out.velocity_reversal = pos;
+    }
+    bool too_slow = false;
+    if (p.min_switch_velocity > 0.0) {
+      const PipState next = pip_->integrate(sw, foot[0], foot[1], z_next, p.step_period);
+      out.next_switch_velocity = {next.dx, next.dy};
+      too_slow = out.next_switch_velocity.norm() < p.min_switch_velocity;
+    }
+    if (!too_slow || extension + p.extension_step > p.max_extension + 1e-12) break;
+  }
+  if (!p.want_path) return out;
+  // predicted path: before the switch (stance foot) and after it (the planned foot)
+  const int half = PlanResult::kPath / 2;
+  PipState s = now;
+  const double t_sw = std::max(0.0, time_to_switch + out.extension);
+  for (int i = 0; i < half; ++i) {
+    const double t = t_sw * i / (half - 1);
+    if (i > 0) s = pip_->integrate(s, stance[0], stance[1], stance[2], t_sw / (half - 1));
+    out.path[i] = Eigen::Vector4d(t, s.x, s.y, 0.0);
+  }
+  s = out.switch_state;
+  const double t_after = std::max(p.t_prime_x, p.t_prime_y);
+  for (int i = 0; i < half; ++i) {
+    if (i > 0) s = pip_->integrate(s, out.footstep[0], out.footstep[1], z_next, t_after / (half - 1));
+    out.path[half + i] = Eigen::Vector4d(t_sw + t_after * i / (half - 1), s.x, s.y, 1.0);
+  }
+  out.path_size = PlanResult::kPath;
+  return out;
+}
+
+StepToStep stepToStepMatrix(double h, double T, double t_prime, double kappa, double g) {
+  const double w = std::sqrt(g / h), C = std::cosh(w * T), S = std::sinh(w * T);
+  const double coth = 1.0 / std::tanh(w * t_prime);
+  StepToStep out;
+  // A + B K with K = [1 + κ, coth(ω t′)/ω]  (eqs. 20-26 with the sign of κ that gives Table II)
+  out.A_prime << 1.0 + kappa - kappa * C, (S + (1.0 - C) * coth) / w, -kappa * w * S, C - S * coth;
+  Eigen::EigenSolver<Eigen::Matrix2d> es(out.A_prime);
+  out.eigenvalues = es.eigenvalues();
+  return out;
+}
+
+}  // namespace wbosc
