@@ -45,6 +45,7 @@ add_library(wbosc SHARED
   cpp/src/estimation/state_estimator.cpp
   cpp/src/behavior/stand_behavior.cpp
   cpp/src/planning/phase_space_planner.cpp
+  cpp/src/locomotion/walking_behavior.cpp
 )
 add_library(wbosc::wbosc ALIAS wbosc)
 target_include_directories(wbosc PUBLIC

@@ -13,6 +13,7 @@
 #include "wbosc/actuation/joint_torque_controller.hpp"
 #include "wbosc/behavior/stand_behavior.hpp"
 #include "wbosc/estimation/state_estimator.hpp"
+#include "wbosc/locomotion/walking_behavior.hpp"
 #include "wbosc/robot_io.hpp"
 #include "wbosc/sim/simulation.hpp"
 
@@ -228,6 +229,32 @@ void bindSim(nb::module_& mod) {
         return m;
       });
 
+  nb::class_<wbosc::TaskGains>(mod, "TaskGains")
+      .def(nb::init<>())
+      .def("__init__", [](wbosc::TaskGains* g, const Eigen::VectorXd& kp, const Eigen::VectorXd& ki, const Eigen::VectorXd& kd) {
+        new (g) wbosc::TaskGains{kp, ki, kd};
+      }, "kp"_a, "ki"_a, "kd"_a)
+      .def_rw("kp", &wbosc::TaskGains::kp)
+      .def_rw("ki", &wbosc::TaskGains::ki)
+      .def_rw("kd", &wbosc::TaskGains::kd);
+  using wbosc::WalkingOptions;
+  nb::class_<WalkingOptions> wo(mod, "WalkingOptions");
+  wo.def(nb::init<>());
+#define F(name) wo.def_rw(#name, &WalkingOptions::name);
+  F(urdf) F(armature) F(led_pattern) F(estimator_lambda) F(use_truth_state) F(transition) F(lifting) F(landing)
+  F(dual_support) F(lift_height) F(touchdown_speed) F(max_late) F(plan_fraction) F(planner) F(com_height) F(surface)
+  F(surface_rise) F(surface_x0) F(surface_x1) F(surface_x2) F(surface_x3) F(goal_speed) F(goal_x_end) F(dual_gains)
+  F(single_gains) F(torque_limit_stance) F(torque_limit_swing) F(release_time) F(dt) F(foot_radius) F(first_swing_left)
+#undef F
+  nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")
+      .def(nb::init<WalkingOptions>(), "options"_a)
+      .def_prop_ro("steps", &wbosc::WalkingBehavior::steps)
+      .def_prop_ro_static("telemetry_names", [](nb::handle) {
+        std::vector<std::string> out;
+        for (int i = 0; i < wbosc::WalkingBehavior::kTelemetry; ++i) out.emplace_back(wbosc::WalkingBehavior::telemetryName(i));
+        return out;
+      });
+
   nb::class_<s::Simulation>(mod, "Simulation", "The simulated world and the closed loop (see simulation.hpp).")
       .def(nb::init<const std::string&, s::SimConfig>(), "world_xml"_a, "config"_a)
       .def("set_state", &s::Simulation::setState, "qpos"_a, "qvel"_a)
@@ -236,6 +263,13 @@ void bindSim(nb::module_& mod) {
           [](s::Simulation& sim, StandBehavior& robot) {
             sim.setRobot(&robot);
             sim.setTelemetrySource(robot.telemetry().data(), StandBehavior::kTelemetry);
+          },
+          "robot"_a, nb::keep_alive<1, 2>())
+      .def(
+          "set_walking_robot",
+          [](s::Simulation& sim, wbosc::WalkingBehavior& robot) {
+            sim.setRobot(&robot);
+            sim.setTelemetrySource(robot.telemetry().data(), wbosc::WalkingBehavior::kTelemetry);
           },
           "robot"_a, nb::keep_alive<1, 2>())
       .def("set_recording_robot", [](s::Simulation& sim, RecordingRobot& robot) { sim.setRobot(&robot); }, "robot"_a,

@@ -151,12 +151,13 @@ def world_xml_for(cfg: dict, info, q_pin: np.ndarray) -> str:
 
 
 def make_simulation(cfg: dict, info, q0: np.ndarray, seed: int = 0, pushes=(), support_time: float = 0.0,
-                    truth_to_robot: bool = False):
+                    truth_to_robot: bool = False, ideal_torque: bool = False):
     """Validated world configuration + start pose -> a ready C++ Simulation (robot not set)."""
     validate_world_config(cfg)
     xml = world_xml_for(cfg, info, q0)
     sc = sim_config(cfg, info, seed, pushes=pushes, support_time=support_time)
     sc.truth_to_robot = truth_to_robot
+    sc.ideal_torque = ideal_torque
     try:
         sim = _core.Simulation(xml, sc)
     except ValueError as e:

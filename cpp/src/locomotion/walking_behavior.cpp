@@ -1,0 +1,305 @@
+#include "wbosc/locomotion/walking_behavior.hpp"
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace wbosc {
+
+namespace {
+
+const char* kNames[WalkingBehavior::kTelemetry] = {
+    "phase", "swing_left", "steps", "est_com_x", "est_com_y", "est_com_z", "est_com_vx", "est_com_vy", "est_com_vz",
+    "plan_foot_x", "plan_foot_y", "plan_switch_x", "plan_switch_dx", "plan_switch_y", "plan_switch_dy",
+    "plan_time", "plan_iterations", "plan_clamped", "plan_extension", "swing_target_x", "swing_target_y",
+    "swing_target_z", "swing_des_x", "swing_des_y", "swing_des_z", "est_quat_x", "est_quat_y", "est_quat_z",
+    "est_quat_w", "status", "transition_weight", "com_height_des", "goal_x", "touchdown_time", "released",
+    "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit"};
+
+void setGains(Task& t, const TaskGains& g, int first) {
+  for (int i = 0; i < t.dim(); ++i) {
+    t.kp[i] = g.kp[first + i];
+    t.ki[i] = g.ki[first + i];
+    t.kd[i] = g.kd[first + i];
+  }
+  t.integral_limit.setConstant(0.05);
+}
+
+double cubic(double p0, double p1, double v1, double T, double t, double& vel) {
+  // p(0) = p0, p'(0) = 0, p(T) = p1, p'(T) = v1
+  const double c = (3.0 * (p1 - p0) - v1 * T) / (T * T);
+  const double d = (-2.0 * (p1 - p0) + v1 * T) / (T * T * T);
+  vel = 2 * c * t + 3 * d * t * t;
+  return p0 + c * t * t + d * t * t * t;
+}
+
+}  // namespace
+
+const char* WalkingBehavior::telemetryName(int i) { return kNames[i]; }
+
+WalkingBehavior::WalkingBehavior(WalkingOptions options) : opt_(std::move(options)) {
+  RobotModelOptions mo;
+  mo.tracked_frames = {"lfoot", "rfoot"};
+  mo.armature = opt_.armature;
+  model_ = std::make_unique<RobotModel>(opt_.urdf, mo);
+  lfoot_ = model_->trackedFrameIndex("lfoot");
+  rfoot_ = model_->trackedFrameIndex("rfoot");
+  StateEstimatorOptions eo;
+  eo.led_pattern = opt_.led_pattern;
+  eo.foot_frames = {lfoot_, rfoot_};
+  eo.lambda = opt_.estimator_lambda;
+  estimator_ = std::make_unique<StateEstimator>(*model_, eo);
+  if (opt_.dual_gains.kp.size() != 4 || opt_.single_gains.kp.size() != 6)
+    throw std::invalid_argument("WalkingBehavior: dual gains need 4 entries, single gains 6");
+  WboscOptions wo;
+  wo.dt = opt_.dt;
+  wo.torque_limit = opt_.torque_limit_stance;
+  dual_ = std::make_unique<WboscController>(
+      *model_, std::vector<ContactSpec>{{"lfoot"}, {"rfoot"}},
+      std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0}, {"body", TaskType::kOrientation, "", {2, 1, 0}, 0}}, wo);
+  dual_->internal_force_mode = InternalForceMode::kUserReference;
+  setGains(dual_->task(0), opt_.dual_gains, 0);
+  setGains(dual_->task(1), opt_.dual_gains, 1);
+  auto single = [&](const char* stance, const char* swing) {
+    auto c = std::make_unique<WboscController>(
+        *model_, std::vector<ContactSpec>{{stance}},
+        std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0},
+                              {"body", TaskType::kOrientation, "", {1, 0}, 0},
+                              {"swing", TaskType::kFramePosition, swing, {0, 1, 2}, 0}},
+        wo);
+    setGains(c->task(0), opt_.single_gains, 0);
+    setGains(c->task(1), opt_.single_gains, 1);
+    setGains(c->task(2), opt_.single_gains, 3);
+    c->task(2).integral_limit.setConstant(0.02);
+    return c;
+  };
+  single_left_ = single("lfoot", "rfoot");
+  single_right_ = single("rfoot", "lfoot");
+  const double h0 = opt_.com_height > 0 ? opt_.com_height : 0.8;
+  if (opt_.surface == 1)
+    surface_ = std::make_unique<PiecewiseSurface>(h0, opt_.surface_rise, opt_.surface_x0, opt_.surface_x1, opt_.surface_x2,
+                                                  opt_.surface_x3);
+  else
+    surface_ = std::make_unique<FlatSurface>(h0);
+  pip_ = std::make_unique<PrismaticInvertedPendulum>(*surface_);
+  planner_ = std::make_unique<PhaseSpacePlanner>(*pip_);
+  truth_q_ = model_->neutralConfiguration();
+  truth_v_ = Eigen::VectorXd::Zero(model_->nv());
+  tau_ = Eigen::VectorXd::Zero(model_->numActuated());
+  swing_left_ = opt_.first_swing_left;
+  com_height_ = h0;
+}
+
+void WalkingBehavior::provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept {
+  if (q.size() != truth_q_.size() || v.size() != truth_v_.size()) return;
+  truth_q_ = q;
+  truth_v_ = v;
+  have_truth_ = true;
+}
+
+double WalkingBehavior::groundHeight(double x, double y) const noexcept {
+  // the walking surface is the CoM surface minus the nominal CoM height
+  return surface_->height(x, y) - com_height_;
+}
+
+void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
+  phase_ = phase;
+  phase_start_ = time;
+  switch (phase) {
+    case WalkPhase::kLiftTransition: {
+      // eq. 2 from the last dual-support torque: the lifting foot's reaction force
+      transition_force_ = dual_->transitionForce(swing_left_ ? 0 : 1);
+      lift_start_ = model_->framePosition(swingFootFrame());
+      WboscController& c = swing_left_ ? *single_right_ : *single_left_;
+      c.resetIntegrals();
+      break;
+    }
+    case WalkPhase::kLifting:
+      planned_ = false;
+      break;
+    case WalkPhase::kLanding: {
+      WboscController& c = swing_left_ ? *single_right_ : *single_left_;
+      landing_start_ = c.task(2).desired_position;
+      if (!planned_) planStep(time);
+      break;
+    }
+    case WalkPhase::kLandTransition: {
+      touchdown_point_ = model_->framePosition(swingFootFrame());
+      // run the dual-support controller once for f_dual->single of the foot that just landed
+      dual_->task(0).desired_position[0] = com_height_;
+      if (dual_->compute(*model_) == Status::kOk) transition_force_ = dual_->transitionForce(swing_left_ ? 0 : 1);
+      telemetry_[33] = time;
+      break;
+    }
+    case WalkPhase::kDual:
+      dual_->resetIntegrals();
+      break;
+    default:
+      break;
+  }
+}
+
+void WalkingBehavior::planStep(double time) noexcept {
+  const double t_plan = time - phase_start_;
+  const double time_to_switch = std::max(0.0, opt_.lifting - t_plan) + opt_.landing;
+  const Eigen::Vector3d com = model_->comPosition(), vcom = model_->comVelocity();
+  const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
+  PlannerParams p = opt_.planner;
+  const double elapsed = std::max(0.0, time - opt_.release_time);
+  p.goal_x = opt_.planner.goal_x + opt_.goal_speed * elapsed;
+  if (opt_.goal_speed > 0) p.goal_x = std::min(p.goal_x, opt_.goal_x_end);
+  telemetry_[32] = p.goal_x;
+  const PipState now{com[0], vcom[0], com[1], vcom[1]};
+  // the pendulum's pivot is the ground under the stance foot
+  const Eigen::Vector3d pivot(stance[0], stance[1], stance[2] - opt_.foot_radius);
+  plan_ = planner_->plan(now, pivot, time_to_switch, swing_left_ ? 1 : -1, groundHeight(com[0], com[1]), p);
+  const double gx = plan_.footstep[0], gy = plan_.footstep[1];
+  landing_target_ = Eigen::Vector3d(gx, gy, groundHeight(gx, gy) + opt_.foot_radius);
+  planned_ = true;
+  telemetry_.segment<2>(9) = plan_.footstep;
+  telemetry_[11] = plan_.switch_state.x;
+  telemetry_[12] = plan_.switch_state.dx;
+  telemetry_[13] = plan_.switch_state.y;
+  telemetry_[14] = plan_.switch_state.dy;
+  telemetry_[15] = time;
+  telemetry_[16] = plan_.iterations;
+  telemetry_[17] = plan_.clamped ? 1.0 : 0.0;
+  telemetry_[18] = plan_.extension;
+  landing_end_ = opt_.landing + plan_.extension;
+}
+
+void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
+  const double t = time - phase_start_;
+  swing.desired_velocity.setZero();
+  swing.desired_acceleration.setZero();
+  if (phase_ == WalkPhase::kLiftTransition) {
+    swing.desired_position = lift_start_;
+  } else if (phase_ == WalkPhase::kLifting) {
+    const double T = opt_.lifting, s = std::clamp(t / T, 0.0, 1.0);
+    swing.desired_position = lift_start_;
+    swing.desired_position[2] += opt_.lift_height * (3 * s * s - 2 * s * s * s);
+    swing.desired_velocity[2] = opt_.lift_height * (6 * s - 6 * s * s) / T;
+  } else if (phase_ == WalkPhase::kLanding) {
+    const double T = std::max(landing_end_, 0.05);
+    if (t <= T) {
+      for (int k = 0; k < 3; ++k) {
+        double v;
+        const double v1 = k == 2 ? -opt_.touchdown_speed : 0.0;
+        swing.desired_position[k] = cubic(landing_start_[k], landing_target_[k], v1, T, t, v);
+        swing.desired_velocity[k] = v;
+      }
+    } else {  // late touchdown: keep descending until the switch closes
+      swing.desired_position = landing_target_;
+      swing.desired_position[2] -= opt_.touchdown_speed * (t - T);
+      swing.desired_velocity[2] = -opt_.touchdown_speed;
+    }
+  } else if (phase_ == WalkPhase::kLandTransition) {
+    swing.desired_position = touchdown_point_;
+  }
+}
+
+void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& out) noexcept {
+  const int na = model_->numActuated();
+  out.torque.setZero(na);
+  for (auto& s : out.swing_leg) s = false;
+  estimator_->update(time, in, *model_);
+  const bool truth = opt_.use_truth_state && have_truth_;
+  const bool ok = truth ? model_->update(truth_q_, truth_v_) == Status::kOk
+                        : estimator_->initialized() && model_->update(estimator_->q(), estimator_->v()) == Status::kOk;
+  if (!ok) return;
+  const Eigen::Matrix3d R = model_->baseRotation();
+  const double yaw = std::atan2(R(1, 0), R(0, 0));
+  if (!started_) {
+    // the CoM height surface starts at the height the robot is held at (unless configured)
+    started_ = true;
+    if (opt_.com_height <= 0) {
+      com_height_ = model_->comPosition()[2];
+      if (opt_.surface == 1)
+        *static_cast<PiecewiseSurface*>(surface_.get()) = PiecewiseSurface(com_height_, opt_.surface_rise, opt_.surface_x0,
+                                                                            opt_.surface_x1, opt_.surface_x2, opt_.surface_x3);
+      else
+        *static_cast<FlatSurface*>(surface_.get()) = FlatSurface(com_height_);
+    }
+  }
+  if (!released_ && time >= opt_.release_time) {
+    released_ = true;
+    yaw_ref_ = 0.0;
+    enter(WalkPhase::kDual, time);
+  }
+  // ---- phase transitions
+  const double t = time - phase_start_;
+  const bool swing_contact = in.contact[swing_left_ ? 0 : 1];
+  switch (phase_) {
+    case WalkPhase::kDual:
+      if (released_ && t >= opt_.dual_support) enter(WalkPhase::kLiftTransition, time);
+      break;
+    case WalkPhase::kLiftTransition:
+      if (t >= opt_.transition) enter(WalkPhase::kLifting, time);
+      break;
+    case WalkPhase::kLifting:
+      if (!planned_ && t >= opt_.plan_fraction * opt_.lifting) planStep(time);
+      if (t >= opt_.lifting) enter(WalkPhase::kLanding, time);
+      break;
+    case WalkPhase::kLanding:
+      if ((swing_contact && t >= 0.3 * landing_end_) || t >= landing_end_ + opt_.max_late) enter(WalkPhase::kLandTransition, time);
+      break;
+    case WalkPhase::kLandTransition:
+      if (t >= opt_.transition) {
+        ++steps_;
+        swing_left_ = !swing_left_;
+        enter(WalkPhase::kDual, time);
+      }
+      break;
+    default:
+      break;
+  }
+  // ---- the controller of the phase
+  const Eigen::Vector3d com = model_->comPosition();
+  const double z_des = surface_->height(com[0], com[1]);
+  WboscController* c = dual_.get();
+  double w = 0.0;
+  if (phase_ == WalkPhase::kStartup || phase_ == WalkPhase::kDual) {
+    dual_->task(0).desired_position[0] = z_des;
+    dual_->task(1).desired_rotation = Eigen::AngleAxisd(yaw_ref_, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  } else {
+    c = swing_left_ ? single_right_.get() : single_left_.get();
+    c->task(0).desired_position[0] = z_des;
+    // pitch and roll about the current heading: yaw is not controllable on one point foot
+    c->task(1).desired_rotation = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    Task& swing = c->task(2);
+    swingReference(time, swing);
+    swing.feedforward_force.setZero();
+    if (phase_ == WalkPhase::kLiftTransition) w = std::clamp(1.0 - t / opt_.transition, 0.0, 1.0);
+    if (phase_ == WalkPhase::kLandTransition) w = std::clamp(t / opt_.transition, 0.0, 1.0);
+    swing.feedforward_force = w * transition_force_;  // f_trans = w f_dual->single (eq. 1)
+    telemetry_.segment<3>(22) = swing.desired_position;
+    telemetry_.segment<3>(19) = landing_target_;
+  }
+  const Status status = c->compute(*model_);
+  tau_ = c->torque();
+  out.torque = tau_;
+  if (phase_ == WalkPhase::kLifting || phase_ == WalkPhase::kLanding) {
+    const int first = swing_left_ ? 0 : na / 2;
+    for (int j = first; j < first + na / 2; ++j) out.swing_leg[static_cast<std::size_t>(j)] = true;
+  }
+  // ---- telemetry
+  telemetry_[0] = static_cast<double>(phase_);
+  telemetry_[1] = swing_left_ ? 1.0 : 0.0;
+  telemetry_[2] = steps_;
+  telemetry_.segment<3>(3) = com;
+  telemetry_.segment<3>(6) = model_->comVelocity();
+  telemetry_.segment<4>(25) = Eigen::Quaterniond(R).coeffs();
+  telemetry_[29] = static_cast<double>(status);
+  telemetry_[30] = w;
+  telemetry_[31] = z_des;
+  telemetry_[34] = released_ ? 1.0 : 0.0;
+  telemetry_[35] = static_cast<double>(estimator_->status());
+  telemetry_.segment<3>(36) = model_->framePosition(swingFootFrame());
+  int deficit = 0;
+  for (const auto& l : c->levels()) deficit += l.dim - l.rank;
+  telemetry_[39] = deficit;
+}
+
+}  // namespace wbosc

@@ -1,0 +1,220 @@
+"""``wbosc run balance``: unsupported dynamic balancing by continuous stepping on flat ground
+(Sec. VI-A), with the phase-space planner (Sec. V) and the stepping state machine (Fig. 6a).
+``wbosc run walk --goal X Y`` walks to a goal and keeps balancing there; ``wbosc run terrain``
+steps over the 7 cm platform following a moving goal with the CoM surface conforming to the
+terrain (Fig. 5).
+
+World presets (``--variant``): ``realistic`` (default: SEAs and torque loops, sensor noise and
+bias, delays, the Appendix C estimator) and ``ideal`` (the paper's own simulation, Sec. V-A: zero
+delay, perfect sensors, ideal torque sources, the true state).
+"""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from .. import _core, config as config_mod
+from ..errors import InputError
+from ..models import hume
+from ..rundir import run_folder, write_metrics
+from ..sim import world as world_mod
+
+SUPPORT_TIME = 0.3
+BASE_HEIGHT = 0.84  # m: torso origin above the ground at the start (CoM about 0.89 m)
+
+IDEAL_WORLD = {
+    "latency": {"link_delay": 0.0},
+    "sensors": {
+        "joint_encoder": {"noise": 0.0, "velocity_noise": 0.0},
+        "motor_encoder": {"noise": 0.0},
+        "spring_torque": {"noise": 0.0},
+        "imu": {"gyro_noise": 0.0, "gyro_bias": 0.0, "gyro_drift": 0.0, "accel_noise": 0.0},
+        "mocap": {"delay": 0.0, "noise": 0.0, "occlusion_probability": 0.0, "dropout_rate": 0.0},
+    },
+}
+PRESETS = ("realistic", "ideal")
+
+
+def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397):
+    r = info.metadata["foot_sphere_radius"] + 0.002
+    model = info.robot_model()
+    q = model.neutral_configuration()
+    q[2] = base_height
+    q[7:] = info.metadata["crouched_pose"]
+    targets = {"lfoot": np.array([0.0, foot_y, r]), "rfoot": np.array([0.0, -foot_y, r])}
+    for _ in range(60):  # joints only, base height fixed
+        model.update(q, np.zeros(model.nv))
+        e = np.concatenate([t - model.frame_position(f) for f, t in targets.items()])
+        if np.linalg.norm(e) < 1e-10:
+            break
+        J = np.vstack([model.frame_jacobian(f)[:3, 6:] for f in targets])
+        q[7:] += np.linalg.lstsq(J, e, rcond=None)[0]
+    return q
+
+
+def walking_options(info, hume_cfg, params):
+    o = _core.WalkingOptions()
+    o.urdf = str(info.urdf)
+    o.armature = info.armature
+    model = info.robot_model(tracked_frames=list(info.metadata["torso_leds"]))
+    model.update(model.neutral_configuration(), np.zeros(model.nv))
+    o.led_pattern = [model.frame_position(n) for n in info.metadata["torso_leds"]]
+    o.use_truth_state = params["state"] == "truth"
+    pl = hume_cfg["planner"]
+    o.transition, o.lifting, o.landing, o.dual_support = pl["transition"], pl["lifting"], pl["landing"], pl["dual_support"]
+    pp = _core.PlannerParams()
+    pp.kappa_x, pp.kappa_y = pl["kappa"]
+    pp.t_prime_x, pp.t_prime_y = pl["t_prime"]
+    pp.goal_x, pp.goal_y = params["goal"]
+    pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
+    o.planner = pp
+    g = hume_cfg["gains"]
+    dual = [g["dual_support"][k] for k in ("com_z", "yaw", "pitch", "roll")]
+    single = [g["single_support"][k] for k in ("com_z", "pitch", "roll", "foot_x", "foot_y", "foot_z")]
+    o.dual_gains = _core.TaskGains(*(np.array([d[k] for d in dual]) for k in ("kp", "ki", "kd")))
+    o.single_gains = _core.TaskGains(*(np.array([d[k] for d in single]) for k in ("kp", "ki", "kd")))
+    o.torque_limit_stance = np.array([50.0, 150.0, 150.0, 50.0, 150.0, 150.0])
+    o.torque_limit_swing = o.torque_limit_stance
+    o.release_time = SUPPORT_TIME
+    o.foot_radius = info.metadata["foot_sphere_radius"]
+    o.lift_height = params["lift_height"]
+    if params.get("terrain"):
+        o.surface = 1
+        t = params["terrain"]
+        o.surface_rise = t["rise"]
+        o.surface_x0, o.surface_x1, o.surface_x2, o.surface_x3 = t["x"]
+        o.goal_speed = params["goal_speed"]
+        o.goal_x_end = params["goal_x_end"]
+    return o
+
+
+DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": 0.06, "terrain": None, "goal_speed": 0.0,
+            "goal_x_end": 0.0}
+
+
+def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, params=None):
+    if preset not in PRESETS:
+        raise InputError(f"unknown world preset '{preset}' (known: {', '.join(PRESETS)})")
+    p = dict(DEFAULTS, **(params or {}))
+    if p["state"] is None:
+        p["state"] = "truth" if preset == "ideal" else "estimator"
+    if not np.isfinite(duration) or duration <= 0:
+        raise InputError(f"--duration must be a positive number of seconds, got {duration}")
+    cfg = world_mod.default_world_config()
+    if preset == "ideal":
+        cfg = config_mod.merge(cfg, IDEAL_WORLD)
+    if p.get("world_terrain"):
+        cfg = config_mod.merge(cfg, {"terrain": p["world_terrain"]})
+    if world:
+        cfg = config_mod.merge(cfg, world)
+    info = hume()
+    q0 = start_pose(info)
+    pushes = world_mod.validate_pushes(pushes)
+    sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=SUPPORT_TIME,
+                                    truth_to_robot=p["state"] == "truth",
+                                    ideal_torque=preset == "ideal")
+    robot = _core.WalkingBehavior(walking_options(info, _hume_cfg(), p))
+    sim.set_walking_robot(robot)
+    sim.run(duration)
+    log = sim.log()
+    tele = log.pop("telemetry")
+    for i, name in enumerate(_core.WalkingBehavior.telemetry_names):
+        log[f"robot_{name}"] = tele[:, i]
+    return log, sim.timing, sim.fell, robot.steps
+
+
+def _hume_cfg():
+    from ..hume_control import load_config
+
+    return load_config()
+
+
+def step_events(log):
+    """Touchdown times and the plans that predicted them."""
+    t = log["time"][:, 0]
+    td = np.unique(log["robot_touchdown_time"][log["robot_touchdown_time"] > 0])
+    plans = []
+    pt = log["robot_plan_time"]
+    change = np.nonzero(np.diff(pt) != 0)[0] + 1
+    for i in change:
+        plans.append({"time": pt[i], "switch": (log["robot_plan_switch_x"][i], log["robot_plan_switch_y"][i])})
+    return t, td, plans
+
+
+def metrics_from_log(log, timing, fell, steps):
+    t = log["time"][:, 0]
+    rel = (log["robot_released"] > 0.5) & (t > SUPPORT_TIME + 0.05)
+    quat = log["base_quaternion_wxyz"]
+    w, x, y, z = quat.T
+    tilt = np.arccos(np.clip(1 - 2 * (x ** 2 + y ** 2), -1, 1))  # angle of the torso z axis from vertical
+    com = log["com_position"]
+    _, td, plans = step_events(log)
+    errors = []
+    for plan in plans:  # the touchdown that follows each plan
+        later = td[td > plan["time"]]
+        if len(later):
+            k = np.searchsorted(t, later[0])
+            if k < len(t):
+                errors.append(np.hypot(com[k, 0] - plan["switch"][0], com[k, 1] - plan["switch"][1]))
+    vel = log["com_velocity"]
+    jumps = []
+    for ttd in td:
+        a, b = np.searchsorted(t, ttd - 0.004), np.searchsorted(t, ttd + 0.004)
+        if 0 < a and b < len(t):
+            jumps.append(np.linalg.norm(vel[b, :2] - vel[a, :2]))
+    out = {
+        "steps": int(steps),
+        "fell": bool(fell),
+        "duration_s": float(timing["sim_time"]),
+        "real_time_factor": float(timing["sim_time"] / max(timing["wall"], 1e-9)),
+        "max_orientation_error_rad": float(tilt[rel].max()) if rel.any() else None,
+        "max_com_height_error_m": float(np.abs(com[rel, 2] - log["robot_com_height_des"][rel]).max()) if rel.any() else None,
+        "planner_prediction_error_rms_m": float(np.sqrt(np.mean(np.square(errors)))) if errors else None,
+        "touchdown_com_velocity_jump_rms_mps": float(np.sqrt(np.mean(np.square(jumps)))) if jumps else None,
+        "yaw_drift_max_rad": float(np.abs(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y ** 2 + z ** 2)))[rel].max()) if rel.any() else None,
+        "truth_used_by_robot": False,
+    }
+    return out
+
+
+def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None, pushes=(),
+        state: str = "estimator", variant: str | None = None, goal=None, **_ignored) -> dict:
+    preset = variant or "realistic"
+    params = {"state": None if state == "estimator" and preset == "ideal" else state}
+    if goal is not None:
+        params["goal"] = tuple(goal)
+    log, timing, fell, steps = simulate(preset, seed, 20.0 if duration is None else duration, pushes, world, params)
+    metrics = dict(experiment="balance", preset=preset, seed=seed, **metrics_from_log(log, timing, fell, steps))
+    with run_folder(out) as tmp:
+        np.savez_compressed(tmp / "log.npz", **log)
+        write_metrics(tmp, metrics)
+        (tmp / "plots").mkdir()
+        plot(log, tmp / "plots" / "balance.png")
+    return metrics
+
+
+def plot(log, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = log["time"][:, 0]
+    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    ax[0].plot(t, log["com_position"][:, 0], label="CoM x")
+    ax[0].plot(t, log["com_position"][:, 1], label="CoM y")
+    ax[0].plot(t, log["foot_position"][:, 0], lw=0.6, label="left foot x")
+    ax[0].plot(t, log["foot_position"][:, 4], lw=0.6, label="right foot y")
+    ax[0].legend(fontsize=7)
+    ax[0].set_ylabel("m")
+    ax[1].plot(t, log["com_position"][:, 2], label="CoM z")
+    ax[1].plot(t, log["robot_com_height_des"], "--", label="set point")
+    ax[1].legend(fontsize=7)
+    ax[2].plot(t, log["robot_phase"], label="phase")
+    ax[2].plot(t, log["robot_steps"] / max(1, log["robot_steps"].max()), label="steps (normalised)")
+    ax[2].legend(fontsize=7)
+    ax[2].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
