@@ -6,6 +6,8 @@ import json
 import pathlib
 import sys
 
+import numpy as np
+
 from .errors import InputError
 
 
@@ -29,7 +31,8 @@ def _cmd_run(args) -> int:
     pushes = [_parse_push(p) for p in args.push]
     metrics = EXPERIMENTS[args.experiment].run(out=out, seed=args.seed, duration=args.duration,
                                                video=not args.no_video, quiet=args.quiet, world=world,
-                                               pushes=pushes, state=args.state, variant=args.variant)
+                                               pushes=pushes, state=args.state, variant=args.variant,
+                                               goal=args.goal)
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
     print(f"run folder: {out.resolve()}")
@@ -59,6 +62,21 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_plan(args) -> int:
+    from . import planning
+
+    lam = planning.eigenvalues(args.height, args.period, args.t_prime, args.kappa)
+    print(f"step-to-step eigenvalues (h={args.height} m, T={args.period} s, t'={args.t_prime} s, kappa={args.kappa}):")
+    for v in lam:
+        print(f"  {v.real:+.4f}{v.imag:+.4f}j   |lambda| = {abs(v):.4f}")
+    print("stable" if np.max(np.abs(lam)) < 1 else "UNSTABLE (|lambda| >= 1)")
+    if args.target is not None:
+        tp, k, lam2 = planning.propose(args.height, args.period, args.target)
+        print(f"proposal for |lambda| near {args.target}: t'={tp:.4f} s, kappa={k:.4f}, |lambda| = "
+              + ", ".join(f"{abs(v):.3f}" for v in lam2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="wbosc", description="Whole-body operational space control for point-foot "
                                 "SEA bipeds (Kim et al., IEEE T-RO 2016) and a simulation of the robot Hume.")
@@ -69,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     pi.set_defaults(func=_cmd_info)
 
     pr = sub.add_parser("run", help="run an experiment and write its run folder")
-    pr.add_argument("experiment", help="experiment name (drop)")
+    pr.add_argument("experiment", help="experiment name (drop, stand, wedge, balance, walk, terrain)")
     pr.add_argument("--seed", type=int, default=0)
     pr.add_argument("--duration", type=float, default=None, help="simulated seconds")
     pr.add_argument("--out", default=None, help="run folder (default runs/EXPERIMENT)")
@@ -77,12 +95,21 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--quiet", action="store_true", help="print only the run folder")
     pr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a world configuration key (config/world.toml), e.g. sensors.mocap.delay=0.01")
-    pr.add_argument("--variant", default=None, help="sub-experiment (wedge: hold, ellipse, impedance, ff20, fb20, ff45)")
+    pr.add_argument("--goal", type=float, nargs=2, default=None, metavar=("X", "Y"), help="walk: goal point (m)")
+    pr.add_argument("--variant", default=None, help="sub-experiment (wedge: hold, ellipse, impedance, ff20, fb20, ff45; balance/walk/terrain: realistic, ideal)")
     pr.add_argument("--state", choices=["estimator", "truth"], default="estimator",
                     help="what the controller uses: the estimator (default) or, for comparison only, the true state")
     pr.add_argument("--push", action="append", default=[], metavar="START,DURATION,FX,FY,FZ",
                     help="a push on the torso (s, s, N in world axes); repeatable")
     pr.set_defaults(func=_cmd_run)
+
+    pp = sub.add_parser("plan", help="step-to-step eigenvalues of the phase-space planner (Sec. V-B)")
+    pp.add_argument("--height", type=float, default=0.96, help="CoM height h (m)")
+    pp.add_argument("--period", type=float, default=0.354, help="step period T (s)")
+    pp.add_argument("--t-prime", type=float, default=0.185, help="time to velocity reversal t' (s)")
+    pp.add_argument("--kappa", type=float, default=0.4, help="goal bias kappa")
+    pp.add_argument("--target", type=float, default=None, help="also propose t' and kappa for this |lambda|")
+    pp.set_defaults(func=_cmd_plan)
 
     pb = sub.add_parser("bench", help="benchmark the model update and (later) the controller tick")
     pb.add_argument("--json", default=None, help="also write the records to this JSON file")

@@ -169,7 +169,8 @@ unsigned StateEstimator::addMocap(double stamp, const Eigen::Vector3d* leds, con
   return st | es::kMocapUsed;
 }
 
-void StateEstimator::update(double time, const SensorReadings& in, RobotModel& model) noexcept {
+void StateEstimator::update(double time, const SensorReadings& in, RobotModel& model,
+                            const std::array<bool, kMaxContacts>* stance) noexcept {
   const double dt = last_time_ < 0 ? 0.0 : time - last_time_;
   last_time_ = time;
   if (in.imu_stamp >= 0) addGyro(in.imu_stamp, in.gyro);
@@ -197,7 +198,7 @@ void StateEstimator::update(double time, const SensorReadings& in, RobotModel& m
   if (model.updated()) {
     v_.head<3>().setZero();
     for (std::size_t c = 0; c < opt_.foot_frames.size() && static_cast<int>(c) < in.num_contacts; ++c) {
-      if (!in.contact[c]) continue;
+      if (!in.contact[c] || (stance && !(*stance)[c])) continue;
       const Matrix6Xd& J = model.frameJacobian(opt_.foot_frames[c]);
       const Eigen::Vector3d rest = J.topRows<3>() * v_;
       vb += -(J.topLeftCorner<3, 3>().transpose() * rest);  // J_v is the base rotation

@@ -27,11 +27,15 @@ void setGains(Task& t, const TaskGains& g, int first) {
   t.integral_limit.setConstant(0.05);
 }
 
-double cubic(double p0, double p1, double v1, double T, double t, double& vel) {
-  // p(0) = p0, p'(0) = 0, p(T) = p1, p'(T) = v1
+// Third-order polynomial with p(0) = p0, p'(0) = 0, p(T) = p1, p'(T) = v1; held (moving at v1)
+// outside [0, T]. Returns position, velocity and acceleration.
+double cubic(double p0, double p1, double v1, double T, double t, double& vel, double& acc) {
+  if (t <= 0.0) { vel = 0.0; acc = 0.0; return p0; }
+  if (t >= T) { vel = v1; acc = 0.0; return p1 + v1 * (t - T); }
   const double c = (3.0 * (p1 - p0) - v1 * T) / (T * T);
   const double d = (-2.0 * (p1 - p0) + v1 * T) / (T * T * T);
   vel = 2 * c * t + 3 * d * t * t;
+  acc = 2 * c + 6 * d * t;
   return p0 + c * t * t + d * t * t * t;
 }
 
@@ -182,18 +186,15 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
     swing.desired_position[2] += opt_.lift_height * (3 * s * s - 2 * s * s * s);
     swing.desired_velocity[2] = opt_.lift_height * (6 * s - 6 * s * s) / T;
   } else if (phase_ == WalkPhase::kLanding) {
+    // a third-order polynomial to the landing point, arriving with a small downward speed; after
+    // the nominal time the foot keeps descending until the switch closes (late touchdown)
     const double T = std::max(landing_end_, 0.05);
-    if (t <= T) {
-      for (int k = 0; k < 3; ++k) {
-        double v;
-        const double v1 = k == 2 ? -opt_.touchdown_speed : 0.0;
-        swing.desired_position[k] = cubic(landing_start_[k], landing_target_[k], v1, T, t, v);
-        swing.desired_velocity[k] = v;
-      }
-    } else {  // late touchdown: keep descending until the switch closes
-      swing.desired_position = landing_target_;
-      swing.desired_position[2] -= opt_.touchdown_speed * (t - T);
-      swing.desired_velocity[2] = -opt_.touchdown_speed;
+    for (int k = 0; k < 3; ++k) {
+      double v, a;
+      const double v1 = k == 2 ? -opt_.touchdown_speed : 0.0;
+      swing.desired_position[k] = cubic(landing_start_[k], landing_target_[k], v1, T, t, v, a);
+      swing.desired_velocity[k] = v;
+      swing.desired_acceleration[k] = a;
     }
   } else if (phase_ == WalkPhase::kLandTransition) {
     swing.desired_position = touchdown_point_;
@@ -204,7 +205,13 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   const int na = model_->numActuated();
   out.torque.setZero(na);
   for (auto& s : out.swing_leg) s = false;
-  estimator_->update(time, in, *model_);
+  // feet the state machine knows to be on the ground: both in dual support and the transitions,
+  // only the stance foot while the other one swings
+  std::array<bool, kMaxContacts> stance{};
+  const bool single = phase_ == WalkPhase::kLifting || phase_ == WalkPhase::kLanding;
+  stance[0] = !single || !swing_left_;
+  stance[1] = !single || swing_left_;
+  estimator_->update(time, in, *model_, &stance);
   const bool truth = opt_.use_truth_state && have_truth_;
   const bool ok = truth ? model_->update(truth_q_, truth_v_) == Status::kOk
                         : estimator_->initialized() && model_->update(estimator_->q(), estimator_->v()) == Status::kOk;

@@ -103,7 +103,11 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
       foot -= J.inverse() * r;
       r = reversalVelocity(sw, foot, z_next, p);
     }
-    if (!out.converged && r.cwiseAbs().maxCoeff() < p.tolerance) out.converged = true;
+    if (!out.converged && r.allFinite() && r.cwiseAbs().maxCoeff() < p.tolerance) out.converged = true;
+    if (!out.converged || !foot.allFinite()) {  // fall back to the linear-pendulum step
+      foot = Eigen::Vector2d(sw.x + sw.dx / (w * std::tanh(w * p.t_prime_x)), sw.y + sw.dy / (w * std::tanh(w * p.t_prime_y)));
+      if (!foot.allFinite()) foot = Eigen::Vector2d(sw.x, sw.y);
+    }
     // goal bias: x_p = x_reversal + κ (x_switch − x_goal)
     foot[0] += p.kappa_x * (sw.x - p.goal_x);
     foot[1] += p.kappa_y * (sw.y - p.goal_y);
@@ -112,6 +116,8 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
     foot[0] = std::clamp(foot[0], sw.x - p.max_step_x, sw.x + p.max_step_x);
     const double lateral = std::clamp(swing_side * (foot[1] - sw.y), p.min_step_y, p.max_step_y);
     foot[1] = sw.y + swing_side * lateral;
+    const double separation = std::clamp(swing_side * (foot[1] - stance[1]), p.min_foot_separation, p.max_foot_separation);
+    foot[1] = stance[1] + swing_side * separation;
     out.clamped = (foot - raw).norm() > 1e-12;
     out.footstep = foot;
     // where the velocity reverses (with the final step), and the velocity at the following switch

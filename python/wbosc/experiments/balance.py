@@ -36,10 +36,16 @@ IDEAL_WORLD = {
 PRESETS = ("realistic", "ideal")
 
 
-def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397):
+START_SHIFT = 0.05  # m: the torso starts shifted toward the first stance foot (the left)
+
+
+def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397, shift=START_SHIFT):
+    """Both feet under the hips, the torso shifted `shift` toward the left (first stance) foot:
+    like the paper's robot, released as it takes its first step, not from a symmetric stance."""
     r = info.metadata["foot_sphere_radius"] + 0.002
     model = info.robot_model()
     q = model.neutral_configuration()
+    q[1] = shift
     q[2] = base_height
     q[7:] = info.metadata["crouched_pose"]
     targets = {"lfoot": np.array([0.0, foot_y, r]), "rfoot": np.array([0.0, -foot_y, r])}
@@ -74,7 +80,7 @@ def walking_options(info, hume_cfg, params):
     single = [g["single_support"][k] for k in ("com_z", "pitch", "roll", "foot_x", "foot_y", "foot_z")]
     o.dual_gains = _core.TaskGains(*(np.array([d[k] for d in dual]) for k in ("kp", "ki", "kd")))
     o.single_gains = _core.TaskGains(*(np.array([d[k] for d in single]) for k in ("kp", "ki", "kd")))
-    o.torque_limit_stance = np.array([50.0, 150.0, 150.0, 50.0, 150.0, 150.0])
+    o.torque_limit_stance = np.array(params["torque_limit"], dtype=float)
     o.torque_limit_swing = o.torque_limit_stance
     o.release_time = SUPPORT_TIME
     o.foot_radius = info.metadata["foot_sphere_radius"]
@@ -90,6 +96,7 @@ def walking_options(info, hume_cfg, params):
 
 
 DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": 0.06, "terrain": None, "goal_speed": 0.0,
+            "torque_limit": [50.0, 150.0, 150.0, 50.0, 150.0, 150.0],
             "goal_x_end": 0.0}
 
 
@@ -111,9 +118,9 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
     info = hume()
     q0 = start_pose(info)
     pushes = world_mod.validate_pushes(pushes)
+    ideal_torque = p.get("ideal_torque", preset == "ideal")
     sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=SUPPORT_TIME,
-                                    truth_to_robot=p["state"] == "truth",
-                                    ideal_torque=preset == "ideal")
+                                    truth_to_robot=p["state"] == "truth", ideal_torque=ideal_torque)
     robot = _core.WalkingBehavior(walking_options(info, _hume_cfg(), p))
     sim.set_walking_robot(robot)
     sim.run(duration)
@@ -178,19 +185,50 @@ def metrics_from_log(log, timing, fell, steps):
     return out
 
 
+TERRAIN = {"rise": 0.07, "start": 0.6, "length": 0.6, "blend": 0.15, "goal_speed": 0.12, "goal_end": 2.2}
+
+
+def terrain_params():
+    """World platform (a 7 cm step) and the CoM surface conforming to it (Fig. 5): three constant
+    pieces joined by half-cosine segments centred on the platform's edges."""
+    T = TERRAIN
+    x0, x1 = T["start"] - T["blend"], T["start"] + T["blend"]
+    x2, x3 = T["start"] + T["length"] - T["blend"], T["start"] + T["length"] + T["blend"]
+    world = {"type": "platform", "platform_height": T["rise"], "platform_start": T["start"],
+             "platform_length": T["length"]}
+    return {"terrain": {"rise": T["rise"], "x": [x0, x1, x2, x3]}, "world_terrain": world,
+            "goal_speed": T["goal_speed"], "goal_x_end": T["goal_end"]}
+
+
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None, pushes=(),
-        state: str = "estimator", variant: str | None = None, goal=None, **_ignored) -> dict:
+        state: str = "estimator", variant: str | None = None, goal=None, mode: str = "balance", **_ignored) -> dict:
     preset = variant or "realistic"
     params = {"state": None if state == "estimator" and preset == "ideal" else state}
-    if goal is not None:
+    if mode == "walk":
+        if goal is None:
+            raise InputError("walk needs --goal X Y")
         params["goal"] = tuple(goal)
-    log, timing, fell, steps = simulate(preset, seed, 20.0 if duration is None else duration, pushes, world, params)
-    metrics = dict(experiment="balance", preset=preset, seed=seed, **metrics_from_log(log, timing, fell, steps))
+    elif goal is not None:
+        raise InputError("--goal applies to the walk experiment")
+    if mode == "terrain":
+        params.update(terrain_params())
+    default_duration = {"balance": 20.0, "walk": 20.0, "terrain": 25.0}[mode]
+    log, timing, fell, steps = simulate(preset, seed, default_duration if duration is None else duration, pushes,
+                                        world, params)
+    metrics = dict(experiment=mode, preset=preset, seed=seed, **metrics_from_log(log, timing, fell, steps))
+    if mode == "walk":
+        com = log["com_position"][-1]
+        metrics["goal"] = list(goal)
+        metrics["final_distance_to_goal_m"] = float(np.hypot(com[0] - goal[0], com[1] - goal[1]))
+    if mode == "terrain":
+        end = TERRAIN["start"] + TERRAIN["length"]
+        metrics["crossed_platform"] = bool(not fell and log["com_position"][-1, 0] > end + 0.1)
+        metrics["max_com_x_m"] = float(log["com_position"][:, 0].max())
     with run_folder(out) as tmp:
         np.savez_compressed(tmp / "log.npz", **log)
         write_metrics(tmp, metrics)
         (tmp / "plots").mkdir()
-        plot(log, tmp / "plots" / "balance.png")
+        plot(log, tmp / "plots" / f"{mode}.png")
     return metrics
 
 

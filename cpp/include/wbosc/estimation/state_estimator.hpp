@@ -43,7 +43,7 @@ struct StateEstimatorOptions {
   std::vector<int> foot_frames;              // tracked frame indices of the feet, contact-switch order
   double lambda = 1.0;                       // regularisation weight of eq. 55 (m², docs/estimation.md)
   double outlier_threshold = 0.02;           // LED residual that knocks the LED out (m)
-  double velocity_filter = 0.01;             // s
+  double velocity_filter = 0.004;            // s
   double position_gain = 0.2;
 };
 
@@ -63,7 +63,10 @@ class StateEstimator {
 
   // ---- the full robot-side update (once per servo tick). Uses the foot Jacobians of `model`'s
   // last update (one tick old); the caller then runs model.update(q(), v()).
-  void update(double time, const SensorReadings& in, RobotModel& model) noexcept;
+  // `stance` (optional): feet the behaviour knows to be stance feet; a foot counts as at rest only
+  // if its switch is closed and it is listed (a swing foot touching early is not trusted yet).
+  void update(double time, const SensorReadings& in, RobotModel& model,
+              const std::array<bool, kMaxContacts>* stance = nullptr) noexcept;
 
   // ---- orientation estimator on its own (for tests and other robots)
   void addGyro(double stamp, const Eigen::Vector3d& omega_body) noexcept;
