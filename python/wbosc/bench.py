@@ -130,8 +130,22 @@ def bench_estimator(samples: int) -> list[dict]:
     return [_record(name, res[name], "c++") for name in ("estimator.tick", "estimator.mocap_update")]
 
 
+def bench_planner(samples: int) -> list[dict]:
+    """One plan (switch prediction + Newton + clamp) on flat ground and on the platform surface."""
+    p = _core.PlannerParams()
+    out = []
+    for name, surface, state, stance in (
+            ("planner.plan.flat", _core.FlatSurface(0.9), _core.PipState(0.0, 0.3, 0.0, -0.2), [-0.05, 0.14, 0.0]),
+            ("planner.plan.curved", _core.PiecewiseSurface(0.9, 0.07, 0.45, 0.75, 1.05, 1.35),
+             _core.PipState(0.6, 0.3, 0.0, -0.2), [0.55, 0.14, 0.0])):
+        planner = _core.PhaseSpacePlanner(_core.PrismaticInvertedPendulum(surface))
+        out.append(_record(name, _core.bench_planner(planner, state, np.array(stance), 0.15, p, samples), "c++"))
+    return out
+
+
 def run(samples: int = 5000, loop_duration: float = 5.0) -> list[dict]:
-    return bench_model(samples) + bench_ticks(samples) + bench_estimator(samples) + bench_loop(loop_duration)
+    return (bench_model(samples) + bench_ticks(samples) + bench_estimator(samples) + bench_planner(min(samples, 2000))
+            + bench_loop(loop_duration))
 
 
 def format_table(records: list[dict]) -> str:

@@ -1,0 +1,133 @@
+"""The PIP model, the velocity-reversal planner and the stability analysis (Sec. V, App. B)."""
+import numpy as np
+import pytest
+
+from wbosc import _core as c
+from wbosc import planning
+from wbosc.errors import InputError
+
+G = 9.81
+
+
+def lipm_step(state, h, tpx, tpy):
+    w = np.sqrt(G / h)
+    return (state.x + state.dx / (w * np.tanh(w * tpx)), state.y + state.dy / (w * np.tanh(w * tpy)))
+
+
+def test_pip_on_flat_ground_is_the_linear_pendulum(rng):
+    pip = c.PrismaticInvertedPendulum(c.FlatSurface(0.9))
+    for _ in range(20):
+        s = c.PipState(*rng.normal(0, 0.2, 4))
+        foot = np.array([rng.normal(0, 0.1), rng.normal(0, 0.1), 0.0])
+        T = 0.3
+        out = pip.integrate(s, foot, T)
+        w = np.sqrt(G / 0.9)
+        x = foot[0] + (s.x - foot[0]) * np.cosh(w * T) + s.dx / w * np.sinh(w * T)  # eq. 13
+        assert out.x == pytest.approx(x, abs=1e-9)
+
+
+def test_pip_on_a_slope_matches_eq_51():
+    """On z = h0 + a x, z̈ from eq. 51 keeps the CoM on the surface: z(t) = h(x(t)) along the
+    integrated path means ż = a ẋ and the x-dynamics satisfy ẍ = (g + a ẍ)/z (x − x_p)."""
+    a = 0.2
+    pip = c.PrismaticInvertedPendulum(c.SlopedSurface(0.9, a, 0.0))
+    s = c.PipState(0.1, 0.3, 0.0, 0.0)
+    acc = pip.acceleration(s, np.array([0.0, 0.0, 0.0]))[0]
+    z = 0.9 + a * s.x
+    zdd = a * acc
+    assert acc == pytest.approx((G + zdd) / z * (s.x - 0.0), rel=1e-12)
+
+
+def test_flat_newton_footstep_equals_the_analytic_law(rng):
+    planner_pip = c.PrismaticInvertedPendulum(c.FlatSurface(0.9))
+    planner = c.PhaseSpacePlanner(planner_pip)
+    p = c.PlannerParams()
+    p.kappa_x = p.kappa_y = 0.0
+    p.max_step_x = p.max_step_y = 10.0
+    p.min_step_y = p.min_foot_separation = -10.0
+    p.max_foot_separation = 10.0
+    for _ in range(100):
+        now = c.PipState(rng.normal(0, 0.05), rng.normal(0, 0.3), rng.normal(0, 0.05), rng.normal(0, 0.3))
+        stance = np.array([rng.normal(0, 0.1), rng.normal(0, 0.15), 0.0])
+        r = planner.plan(now, stance, rng.uniform(0.05, 0.3), -1, 0.0, p)
+        assert r.converged and r.iterations <= 3
+        sw = r.switch_state
+        assert r.footstep == pytest.approx(lipm_step(sw, 0.9, p.t_prime_x, p.t_prime_y), abs=1e-6)
+
+
+def test_newton_converges_in_bounded_iterations_on_the_curved_surface(rng):
+    surf = c.PiecewiseSurface(0.9, 0.07, 0.45, 0.75, 1.05, 1.35)
+    planner = c.PhaseSpacePlanner(c.PrismaticInvertedPendulum(surf))
+    p = c.PlannerParams()
+    p.max_step_x = 10.0
+    for _ in range(50):
+        now = c.PipState(rng.uniform(0.3, 1.5), rng.uniform(0.0, 0.5), rng.normal(0, 0.05), rng.normal(0, 0.3))
+        r = planner.plan(now, np.array([now.x - 0.05, 0.14, 0.0]), 0.2, -1, 0.0, p)
+        assert r.converged and r.iterations <= 8
+        # the step really reverses the velocity t' after the switch (before the goal bias)
+        foot = np.array(r.footstep) - [p.kappa_x * (r.switch_state.x - p.goal_x), p.kappa_y * (r.switch_state.y - p.goal_y)]
+        if not r.clamped:
+            pip = c.PrismaticInvertedPendulum(surf)
+            after = pip.integrate(r.switch_state, np.array([foot[0], foot[1], 0.0]), p.t_prime_x)
+            assert abs(after.dx) < 2e-4  # RK4 at 4 ms on the curved segments: ~1e-4 m/s discretisation
+
+
+def test_reachability_clamp_and_swing_extension_engage():
+    planner = c.PhaseSpacePlanner(c.PrismaticInvertedPendulum(c.FlatSurface(0.9)))
+    p = c.PlannerParams()
+    r = planner.plan(c.PipState(0.0, 2.0, 0.0, 0.0), np.array([0.0, 0.14, 0.0]), 0.1, -1, 0.0, p)
+    assert r.clamped and r.footstep[0] == pytest.approx(r.switch_state.x + p.max_step_x)
+    slow = c.PipState(0.0, 0.0, 0.03, -0.02)
+    p.min_switch_velocity = 0.0
+    r0 = planner.plan(slow, np.array([0.0, 0.14, 0.0]), 0.1, -1, 0.0, p)
+    p.min_switch_velocity = 0.3
+    r1 = planner.plan(slow, np.array([0.0, 0.14, 0.0]), 0.1, -1, 0.0, p)
+    assert r0.extension == 0.0 and r1.extension > 0.0
+    assert np.linalg.norm(r1.next_switch_velocity) >= 0.3 or r1.extension >= p.max_extension - 1e-9
+
+
+def test_stability_tool_reproduces_table_ii():
+    lam = np.sort(planning.eigenvalues(0.96, 0.354, 0.185, 0.4).real)
+    assert lam == pytest.approx([-0.88, 0.70], abs=0.02)
+    # the printed sign of eq. 19 gives an eigenvalue above 1 for the same parameters
+    printed = np.abs(planning.eigenvalues(0.96, 0.354, 0.185, -0.4))
+    assert printed.max() > 1.0
+
+
+def test_stability_tool_rejects_bad_parameters():
+    with pytest.raises(InputError, match="--kappa"):
+        planning.eigenvalues(0.9, 0.35, 0.2, 5.0)
+    with pytest.raises(InputError, match="--height"):
+        planning.eigenvalues(-1, 0.35, 0.2, 0.4)
+
+
+def test_closed_loop_step_to_step_map_matches_prediction():
+    """The linear step-to-step map on the PIP itself (the planner's own model) has the
+    eigenvalues the stability tool predicts: apply the law step after step from a small
+    disturbance and fit A' by least squares."""
+    h, T, tp, k = 0.9, 0.359, 0.22, 0.2
+    pip = c.PrismaticInvertedPendulum(c.FlatSurface(h))
+    w = np.sqrt(G / h)
+    X = np.array([0.02, 0.05])
+    hist = [X.copy()]
+    for _ in range(8):
+        xp = X[0] + X[1] / (w * np.tanh(w * tp)) + k * X[0]
+        s = pip.integrate(c.PipState(X[0], X[1], 0.0, 0.0), np.array([xp, 0.0, 0.0]), T)
+        X = np.array([s.x - 0.0, s.dx])
+        hist.append(X.copy())
+    H = np.array(hist)
+    A = np.linalg.lstsq(H[:-1], H[1:], rcond=None)[0].T
+    measured = np.sort_complex(np.linalg.eigvals(A))
+    predicted = np.sort_complex(planning.eigenvalues(h, T, tp, k))
+    assert np.allclose(measured, predicted, atol=1e-3)
+
+
+def test_cli_plan(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "wbosc.cli", "plan", "--height", "0.96", "--period", "0.354",
+                        "--t-prime", "0.185", "--kappa", "0.4", "--target", "0.8"], capture_output=True, text=True)
+    assert r.returncode == 0 and "0.6985" in r.stdout and "-0.8880" in r.stdout and "proposal" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "wbosc.cli", "plan", "--kappa", "9"], capture_output=True, text=True)
+    assert r.returncode == 2 and "--kappa" in r.stderr
