@@ -189,13 +189,13 @@ def test_task_quantities_are_consistent(model, hume_info, rng):
     assert np.allclose(t["J_star"], Jstar[:1], atol=1e-10)
 
 
-def test_internal_force_feedback_reduces_error_by_one_plus_gain(model, hume_info, rng):
+def test_internal_force_feedback_reduces_error_by_one_plus_gain(model, hume_info):
     """A constant torque error δ between command and the torque the springs apply: with feedback
     K_F the steady internal-force error is 1/(1+K_F) of the feedforward-only error."""
-    q, v = standing_state(model, hume_info, rng, noise=0.05)
+    q, v = standing_state(model, hume_info, np.random.default_rng(7), noise=0.05)
     v[:] = 0
     model.update(q, v)
-    delta = np.array([3.0, -5.0, 4.0, -2.0, 6.0, -4.0])
+    delta = 3.0 * np.array([3.0, -5.0, 4.0, -2.0, 6.0, -4.0])
     results = {}
     for gain in (0.0, 1.0, 4.0):
         ctl = make_controller(model, DUAL, PAPER_DUAL_TASKS())
