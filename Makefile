@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 export CMAKE_BUILD_PARALLEL_LEVEL := 2
 SOURCES := $(shell find cpp python models cmake -type f -not -path '*/__pycache__/*' 2>/dev/null) CMakeLists.txt pyproject.toml
 
-.PHONY: install demo test test-python test-cpp bench clean
+.PHONY: install demo test test-python test-cpp bench clean chromium
 
 # Build and runtime requirements, read from pyproject.toml (one list, no copies).
 $(VENV)/.deps-stamp: pyproject.toml
@@ -27,11 +27,18 @@ $(VENV)/.install-stamp: $(VENV)/.deps-stamp $(SOURCES)
 install: $(VENV)/.install-stamp
 
 demo: install
-	$(BIN)/wbosc run stand --out runs/demo
+	$(BIN)/wbosc run balance --variant ideal --duration 10 --out runs/demo --quiet
 
 test: test-python test-cpp
 
-test-python: install
+# The HTML report test opens the page in Debian's chromium (installed here if missing).
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { \
+		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+		$$SUDO apt-get install -y -q --no-install-recommends chromium >/dev/null 2>&1 || \
+		{ $$SUDO apt-get update -q >/dev/null && $$SUDO apt-get install -y -q --no-install-recommends chromium >/dev/null; }; }
+
+test-python: install chromium
 	$(PY) -m pytest -q
 
 # The C++ tests build against the *installed* package through find_package(wbosc).

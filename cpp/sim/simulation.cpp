@@ -140,6 +140,7 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   addChannel("gyro_true", 3);
   addChannel("mocap_visible_leds", 1);
   addChannel("contact_switch", static_cast<int>(cfg_.feet.size()));
+  addChannel("qpos", m_->nq);  // the full MuJoCo state, for video rendered from the log
 }
 
 Simulation::~Simulation() {
@@ -410,7 +411,8 @@ void Simulation::logRow(double t) {
   put(18, &visd, 1);
   for (std::size_t c = 0; c < foot_site_.size(); ++c) tmp[c] = readings_.contact[c] ? 1.0 : 0.0;
   put(19, tmp.data(), static_cast<int>(foot_site_.size()));
-  if (telemetry_size_ > 0) put(20, telemetry_, telemetry_size_);
+  put(20, d_->qpos, m_->nq);
+  if (telemetry_size_ > 0) put(21, telemetry_, telemetry_size_);
 }
 
 double Simulation::runPhysicsOnly(double duration) {

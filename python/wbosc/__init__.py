@@ -5,7 +5,12 @@ files, the experiments, reports and the ``wbosc`` command line.
 """
 from __future__ import annotations
 
+import os
 import pathlib
+
+# MuJoCo picks its GL backend when first imported: offscreen EGL (software Mesa here) unless the
+# user chose one. Must precede every `import mujoco`.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 from ._core import RobotModel, Status, build_type, conventions, status_message  # noqa: F401
 from .errors import InputError  # noqa: F401

@@ -19,16 +19,49 @@ def _cmd_info(args) -> int:
     return 0
 
 
+RUN_KEYS = {"experiment", "seed", "duration", "variant", "state", "goal", "pushes", "world"}
+
+
+def _load_run_config(path: str) -> dict:
+    import tomllib
+
+    try:
+        with open(path, "rb") as f:
+            cfg = tomllib.load(f)
+    except FileNotFoundError:
+        raise InputError(f"config file '{path}' does not exist") from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"config file '{path}' is not valid TOML: {e}") from None
+    unknown = set(cfg) - RUN_KEYS
+    if unknown:
+        raise InputError(f"unknown config key '{sorted(unknown)[0]}' in '{path}' (known: {', '.join(sorted(RUN_KEYS))})")
+    return cfg
+
+
 def _cmd_run(args) -> int:
     from .experiments import EXPERIMENTS
 
+    file_cfg = _load_run_config(args.config) if args.config else {}
+    if args.experiment is None:
+        args.experiment = file_cfg.get("experiment")
+        if args.experiment is None:
+            raise InputError("name an experiment (or give --config with an 'experiment' key)")
+    for key in ("seed", "duration", "variant", "state", "goal"):
+        if getattr(args, key) is None and key in file_cfg:
+            setattr(args, key, file_cfg[key])
+    args.seed = 0 if args.seed is None else args.seed
+    args.state = args.state or "estimator"
     if args.experiment not in EXPERIMENTS:
         raise InputError(f"unknown experiment '{args.experiment}' (known: {', '.join(sorted(EXPERIMENTS))})")
     from . import config as config_mod
 
     out = pathlib.Path(args.out) if args.out else pathlib.Path("runs") / args.experiment
-    world = config_mod.parse_set(args.set) if args.set else None
-    pushes = [_parse_push(p) for p in args.push]
+    world = file_cfg.get("world")
+    if args.set:
+        world = config_mod.merge(world, config_mod.parse_set(args.set), open_keys=()) if world else config_mod.parse_set(args.set)
+    pushes = [_parse_push(p) for p in args.push] if args.push else list(file_cfg.get("pushes", []))
+    if args.duration is not None and not (isinstance(args.duration, (int, float)) and args.duration > 0):
+        raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
     metrics = EXPERIMENTS[args.experiment].run(out=out, seed=args.seed, duration=args.duration,
                                                video=not args.no_video, quiet=args.quiet, world=world,
                                                pushes=pushes, state=args.state, variant=args.variant,
@@ -36,6 +69,25 @@ def _cmd_run(args) -> int:
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
     print(f"run folder: {out.resolve()}")
+    if (out / "index.html").exists():
+        print(f"report: {(out / 'index.html').resolve()}")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import regenerate
+
+    for p in regenerate(args.folder):
+        print(p)
+    print(pathlib.Path(args.folder, "index.html").resolve())
+    return 0
+
+
+def _cmd_config(args) -> int:
+    from .experiments import world_for
+    from .report.tomlw import dumps
+
+    print(dumps({"experiment": args.experiment, "variant": args.variant, "world": world_for(args.experiment, args.variant)}))
     return 0
 
 
@@ -87,8 +139,10 @@ def build_parser() -> argparse.ArgumentParser:
     pi.set_defaults(func=_cmd_info)
 
     pr = sub.add_parser("run", help="run an experiment and write its run folder")
-    pr.add_argument("experiment", help="experiment name (drop, stand, wedge, balance, walk, terrain)")
-    pr.add_argument("--seed", type=int, default=0)
+    pr.add_argument("experiment", nargs="?", default=None,
+                    help="experiment name (drop, stand, wedge, balance, walk, terrain)")
+    pr.add_argument("--config", default=None, help="a run's config.toml (or your own): reproduces that run")
+    pr.add_argument("--seed", type=int, default=None)
     pr.add_argument("--duration", type=float, default=None, help="simulated seconds")
     pr.add_argument("--out", default=None, help="run folder (default runs/EXPERIMENT)")
     pr.add_argument("--no-video", action="store_true", help="skip the video")
@@ -97,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="override a world configuration key (config/world.toml), e.g. sensors.mocap.delay=0.01")
     pr.add_argument("--goal", type=float, nargs=2, default=None, metavar=("X", "Y"), help="walk: goal point (m)")
     pr.add_argument("--variant", default=None, help="sub-experiment (wedge: hold, ellipse, impedance, ff20, fb20, ff45; balance/walk/terrain: realistic, ideal)")
-    pr.add_argument("--state", choices=["estimator", "truth"], default="estimator",
+    pr.add_argument("--state", choices=["estimator", "truth"], default=None,
                     help="what the controller uses: the estimator (default) or, for comparison only, the true state")
     pr.add_argument("--push", action="append", default=[], metavar="START,DURATION,FX,FY,FZ",
                     help="a push on the torso (s, s, N in world axes); repeatable")
@@ -110,6 +164,16 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--kappa", type=float, default=0.4, help="goal bias kappa")
     pp.add_argument("--target", type=float, default=None, help="also propose t' and kappa for this |lambda|")
     pp.set_defaults(func=_cmd_plan)
+
+    prep = sub.add_parser("report", help="regenerate a run folder's plots and index.html from its log")
+    prep.add_argument("folder")
+    prep.set_defaults(func=_cmd_report)
+
+    pc = sub.add_parser("config", help="configuration: 'wbosc config show EXPERIMENT'")
+    pc.add_argument("action", choices=["show"])
+    pc.add_argument("experiment")
+    pc.add_argument("--variant", default=None)
+    pc.set_defaults(func=_cmd_config)
 
     pb = sub.add_parser("bench", help="benchmark the model update and (later) the controller tick")
     pb.add_argument("--json", default=None, help="also write the records to this JSON file")

@@ -17,8 +17,8 @@ import numpy as np
 from .. import _core, config as config_mod
 from ..errors import InputError
 from ..models import hume
-from ..rundir import run_folder, write_metrics
 from ..sim import world as world_mod
+from ..sim.progress import run_with_progress
 
 SUPPORT_TIME = 0.3
 BASE_HEIGHT = 0.84  # m: torso origin above the ground at the start (CoM about 0.89 m)
@@ -100,7 +100,7 @@ DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": 0.06, "terrain": N
             "goal_x_end": 0.0}
 
 
-def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, params=None):
+def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, params=None, quiet=True):
     if preset not in PRESETS:
         raise InputError(f"unknown world preset '{preset}' (known: {', '.join(PRESETS)})")
     p = dict(DEFAULTS, **(params or {}))
@@ -123,7 +123,7 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
                                     truth_to_robot=p["state"] == "truth", ideal_torque=ideal_torque)
     robot = _core.WalkingBehavior(walking_options(info, _hume_cfg(), p))
     sim.set_walking_robot(robot)
-    sim.run(duration)
+    run_with_progress(sim, duration, quiet, steps=lambda: robot.steps)
     log = sim.log()
     tele = log.pop("telemetry")
     for i, name in enumerate(_core.WalkingBehavior.telemetry_names):
@@ -201,8 +201,14 @@ def terrain_params():
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None, pushes=(),
-        state: str = "estimator", variant: str | None = None, goal=None, mode: str = "balance", **_ignored) -> dict:
+        state: str = "estimator", variant: str | None = None, goal=None, mode: str = "balance", video: bool = True,
+        **_ignored) -> dict:
+    from ..report import write_run
+    from ..sim.world import LAST_WORLD
+
     preset = variant or "realistic"
+    if preset not in PRESETS:
+        raise InputError(f"unknown world preset '{preset}' (known: {', '.join(PRESETS)})")
     params = {"state": None if state == "estimator" and preset == "ideal" else state}
     if mode == "walk":
         if goal is None:
@@ -213,8 +219,8 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
     if mode == "terrain":
         params.update(terrain_params())
     default_duration = {"balance": 20.0, "walk": 20.0, "terrain": 25.0}[mode]
-    log, timing, fell, steps = simulate(preset, seed, default_duration if duration is None else duration, pushes,
-                                        world, params)
+    duration = default_duration if duration is None else duration
+    log, timing, fell, steps = simulate(preset, seed, duration, pushes, world, params, quiet=quiet)
     metrics = dict(experiment=mode, preset=preset, seed=seed, **metrics_from_log(log, timing, fell, steps))
     if mode == "walk":
         com = log["com_position"][-1]
@@ -224,11 +230,9 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
         end = TERRAIN["start"] + TERRAIN["length"]
         metrics["crossed_platform"] = bool(not fell and log["com_position"][-1, 0] > end + 0.1)
         metrics["max_com_x_m"] = float(log["com_position"][:, 0].max())
-    with run_folder(out) as tmp:
-        np.savez_compressed(tmp / "log.npz", **log)
-        write_metrics(tmp, metrics)
-        (tmp / "plots").mkdir()
-        plot(log, tmp / "plots" / f"{mode}.png")
+    config = {"experiment": mode, "variant": preset, "seed": seed, "duration": duration, "state": state,
+              "goal": list(goal) if goal is not None else None, "pushes": list(pushes), "world": LAST_WORLD["config"]}
+    write_run(out, mode, log, metrics, config, LAST_WORLD["xml"], video=video, quiet=quiet)
     return metrics
 
 

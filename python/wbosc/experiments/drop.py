@@ -16,7 +16,6 @@ import numpy as np
 from .. import conventions
 from ..errors import InputError
 from ..models import hume
-from ..rundir import run_folder, write_metrics
 
 DEFAULTS = {"duration": 2.0, "drop_height": 0.05, "kp": 300.0, "kd": 10.0, "log_rate": 200.0}
 
@@ -92,14 +91,11 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
         "fell": bool(base_z[-1] < 0.5 * q0[2]),
         "truth_used_by_robot": False,
     }
-    with run_folder(out) as tmp:
-        np.savez_compressed(tmp / "log.npz", **arrays)
-        write_metrics(tmp, metrics)
-        (tmp / "plots").mkdir()
-        plot(arrays, tmp / "plots" / "drop.png")
-        from ..info import model_summary
+    from ..report import write_run
 
-        (tmp / "model_summary.txt").write_text(model_summary(info) + "\n")
+    arrays["time"] = arrays["time"].reshape(-1, 1)
+    write_run(out, "drop", arrays, metrics, {"experiment": "drop", "seed": seed, "duration": duration}, None,
+              video=False)
     return metrics
 
 
@@ -109,7 +105,7 @@ def plot(arrays: dict, path: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    t = arrays["time"]
+    t = arrays["time"].ravel()
     fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     ax[0].plot(t, arrays["base_position"][:, 2], label="base height")
     ax[0].plot(t, arrays["foot_height"], label=["left foot", "right foot"])

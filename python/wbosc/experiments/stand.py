@@ -17,6 +17,7 @@ from ..errors import InputError
 from ..models import hume
 from ..rundir import run_folder, write_metrics
 from ..sim import world as world_mod
+from ..sim.progress import run_with_progress
 
 DEFAULTS = {
     "duration": 5.0,
@@ -77,7 +78,7 @@ def start_pose(info, p):
 
 
 def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dict | None = None,
-             params: dict | None = None):
+             params: dict | None = None, quiet: bool = True):
     """Run the closed loop; returns (log dict, timing dict, fell, cfg)."""
     p = dict(DEFAULTS, **(params or {}))
     duration = p["duration"] if duration is None else float(duration)
@@ -97,7 +98,7 @@ def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dic
                                     truth_to_robot=p["state"] == "truth")
     robot = make_robot(info, p, release_time=p["release_time"])
     sim.set_stand_robot(robot)
-    sim.run(duration)
+    run_with_progress(sim, duration, quiet)
     log = sim.log()
     tele = log.pop("telemetry")
     for i, name in enumerate(_core.StandBehavior.telemetry_names):
@@ -169,18 +170,20 @@ def orientation_errors(log, mask):
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, pushes=(),
-        world: dict | None = None, state: str = "estimator", **_ignored) -> dict:
+        world: dict | None = None, state: str = "estimator", video: bool = True, **_ignored) -> dict:
+    from ..report import write_run
+    from ..sim.world import LAST_WORLD
+
+    duration = DEFAULTS["duration"] if duration is None else duration
     log, timing, fell, cfg = simulate(seed=seed, duration=duration, pushes=pushes, world=world,
-                                      params={"state": state})
+                                      params={"state": state}, quiet=quiet)
     metrics = dict(experiment="stand", seed=seed, state_source=state,
                    **metrics_from_log(log, timing, fell, DEFAULTS["support_time"]))
     if state == "truth":
         metrics["note"] = "COMPARISON RUN: the controller used the simulator's true state, not the estimator"
-    with run_folder(out) as tmp:
-        np.savez_compressed(tmp / "log.npz", **log)
-        write_metrics(tmp, metrics)
-        (tmp / "plots").mkdir()
-        plot(log, tmp / "plots" / "stand.png")
+    config = {"experiment": "stand", "seed": seed, "duration": duration, "state": state,
+              "pushes": list(pushes), "world": LAST_WORLD["config"]}
+    write_run(out, "stand", log, metrics, config, LAST_WORLD["xml"], video=video, quiet=quiet)
     return metrics
 
 

@@ -24,7 +24,6 @@ import numpy as np
 
 from ..errors import InputError
 from ..models import hume
-from ..rundir import run_folder, write_metrics
 from . import stand
 
 PAPER_INTERNAL_FORCE = 100.0  # N (Sec. VI-B)
@@ -111,31 +110,37 @@ def wedge_metrics(log, timing, fell, support_time):
     }
 
 
-def simulate(variant: str = "hold", seed: int = 0, duration: float | None = None, world=None, state="estimator"):
+def simulate(variant: str = "hold", seed: int = 0, duration: float | None = None, world=None, state="estimator",
+             quiet: bool = True):
     info = hume()
     params, pushes = params_for(variant, info)
     params["state"] = state
     duration = DEFAULT_DURATION[variant] if duration is None else duration
-    log, timing, fell, cfg = stand.simulate(seed=seed, duration=duration, pushes=pushes, world=world, params=params)
+    log, timing, fell, cfg = stand.simulate(seed=seed, duration=duration, pushes=pushes, world=world, params=params,
+                                            quiet=quiet)
     log["true_internal_force"] = true_internal_force(log)
     return log, timing, fell, pushes
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None,
-        pushes=(), state: str = "estimator", variant: str | None = None, **_ignored) -> dict:
+        pushes=(), state: str = "estimator", variant: str | None = None, video: bool = True, **_ignored) -> dict:
+    from ..report import write_run
+    from ..sim.world import LAST_WORLD
+
     variant = variant or "hold"
     if pushes:
         raise InputError("the wedge variants schedule their own pushes (use --variant impedance)")
-    log, timing, fell, pushes = simulate(variant, seed, duration, world, state)
+    if variant not in VARIANTS:
+        raise InputError(f"unknown wedge variant '{variant}' (known: {', '.join(VARIANTS)})")
+    duration = DEFAULT_DURATION[variant] if duration is None else duration
+    log, timing, fell, pushes = simulate(variant, seed, duration, world, state, quiet=quiet)
     metrics = dict(experiment="wedge", variant=variant, seed=seed, state_source=state,
                    angle_deg=VARIANTS[variant]["angle"], internal_force_feedback=VARIANTS[variant]["feedback"],
                    internal_force_gain=FEEDBACK_GAIN if VARIANTS[variant]["feedback"] else 0.0,
                    **wedge_metrics(log, timing, fell, stand.DEFAULTS["support_time"]))
-    with run_folder(out) as tmp:
-        np.savez_compressed(tmp / "log.npz", **log)
-        write_metrics(tmp, metrics)
-        (tmp / "plots").mkdir()
-        plot(log, pushes, variant, tmp / "plots" / "wedge.png")
+    config = {"experiment": "wedge", "variant": variant, "seed": seed, "duration": duration, "state": state,
+              "world": LAST_WORLD["config"]}
+    write_run(out, "wedge", log, metrics, config, LAST_WORLD["xml"], video=video, quiet=quiet)
     return metrics
 
 

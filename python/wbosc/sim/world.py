@@ -164,7 +164,14 @@ def make_simulation(cfg: dict, info, q0: np.ndarray, seed: int = 0, pushes=(), s
         raise InputError(str(e)) from None
     qpos, qvel = initial_mujoco_state(xml, info, q0, planarizer=cfg["planarizer"]["enabled"])
     sim.set_state(qpos, qvel)
+    LAST_WORLD["xml"] = xml
+    LAST_WORLD["config"] = cfg
     return sim
+
+
+# The world of the last simulation built (saved into run folders: world.xml renders the video,
+# the effective configuration goes to config.toml).
+LAST_WORLD: dict = {}
 
 
 def validate_pushes(pushes) -> list[dict]:

@@ -80,7 +80,7 @@ class Simulation {
   void setTelemetrySource(const double* data, int size) {
     telemetry_ = data;
     telemetry_size_ = size;
-    if (size > 0 && log_.size() == 20) addChannel("telemetry", size);
+    if (size > 0 && log_.size() == 21) addChannel("telemetry", size);
   }
 
   // Runs for `duration` seconds (logs are appended); stops early if the torso hits the ground.

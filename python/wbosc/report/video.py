@@ -1,0 +1,55 @@
+"""Video from a run's log: MuJoCo's offscreen renderer (EGL or OSMesa), a tracking camera,
+footstep markers, MP4 through imageio-ffmpeg. Rendering is slow on software GL (about 0.1 s a
+frame): the video covers at most `max_seconds` at `fps`."""
+from __future__ import annotations
+
+import os
+import pathlib
+
+
+def render(world_xml: str, log: dict, path: pathlib.Path, fps: int = 25, max_seconds: float = 10.0,
+           width: int = 640, height: int = 480, quiet: bool = True) -> pathlib.Path | None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import imageio_ffmpeg
+    import mujoco
+    import numpy as np
+
+    m = mujoco.MjModel.from_xml_string(world_xml)
+    d = mujoco.MjData(m)
+    t = log["time"][:, 0]
+    qpos = log["qpos"]
+    frames_t = np.arange(t[0], min(t[-1], t[0] + max_seconds), 1.0 / fps)
+    idx = np.searchsorted(t, frames_t).clip(0, len(t) - 1)
+    try:
+        renderer = mujoco.Renderer(m, height, width)
+    except Exception as e:  # no GL on this machine: say so, write no video
+        print(f"wbosc: video skipped ({e})")
+        return None
+    cam = mujoco.MjvCamera()
+    cam.distance, cam.elevation, cam.azimuth = 2.6, -15.0, 135.0
+    torso = m.body("torso").id
+    touchdowns = np.unique(log["robot_touchdown_time"][log["robot_touchdown_time"] > 0]) if "robot_touchdown_time" in log else []
+    feet = log.get("foot_position")
+    writer = imageio_ffmpeg.write_frames(str(path), (width, height), fps=fps, quality=6, macro_block_size=16)
+    writer.send(None)
+    for k in idx:
+        d.qpos[:] = qpos[k]
+        mujoco.mj_forward(m, d)
+        cam.lookat[:] = d.xpos[torso] * [1, 1, 0] + [0, 0, 0.6]
+        renderer.update_scene(d, camera=cam)
+        scn = renderer.scene
+        if feet is not None:  # footstep markers at every touchdown so far
+            for ttd in touchdowns:
+                if ttd > t[k] or scn.ngeom >= scn.maxgeom - 2:
+                    continue
+                j = np.searchsorted(t, ttd).clip(0, len(t) - 1)
+                for f in (feet[j, 0:3], feet[j, 3:6]):
+                    g = scn.geoms[scn.ngeom]
+                    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CYLINDER, np.array([0.03, 0.002, 0.0]),
+                                        np.array([f[0], f[1], 0.002]), np.eye(3).ravel(),
+                                        np.array([0.1, 0.8, 0.2, 0.8], dtype=np.float32))
+                    scn.ngeom += 1
+        writer.send(renderer.render().tobytes())
+    writer.close()
+    renderer.close()
+    return path
