@@ -260,3 +260,17 @@ def plot(log, path):
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def largest_recovered_push(preset="ideal", direction=(1.0, 0.0, 0.0), duration=0.1, start=3.0, horizon=4.0,
+                           hi=40.0, iterations=6, seed=0):
+    """Bisection on the impulse (N·s) of a `duration` push on the torso in `direction` (world):
+    the largest for which the robot keeps stepping for `horizon` s after it."""
+    d = np.asarray(direction, float) / np.linalg.norm(direction)
+    lo = 0.0
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        push = [{"start": start, "duration": duration, "force": (d * mid / duration).tolist()}]
+        _, _, fell, _ = simulate(preset, seed=seed, duration=start + duration + horizon, pushes=push)
+        lo, hi = (mid, hi) if not fell else (lo, mid)
+    return lo
