@@ -126,8 +126,11 @@ def test_cli_plan(tmp_path):
     import subprocess
     import sys
 
+    png = tmp_path / "steps.png"
     r = subprocess.run([sys.executable, "-m", "wbosc.cli", "plan", "--height", "0.96", "--period", "0.354",
-                        "--t-prime", "0.185", "--kappa", "0.4", "--target", "0.8"], capture_output=True, text=True)
+                        "--t-prime", "0.185", "--kappa", "0.4", "--target", "0.8", "--plot", str(png)],
+                       capture_output=True, text=True)
     assert r.returncode == 0 and "0.6985" in r.stdout and "-0.8880" in r.stdout and "proposal" in r.stdout
+    assert png.exists() and png.stat().st_size > 5000
     r = subprocess.run([sys.executable, "-m", "wbosc.cli", "plan", "--kappa", "9"], capture_output=True, text=True)
     assert r.returncode == 2 and "--kappa" in r.stderr

@@ -126,6 +126,9 @@ def _cmd_plan(args) -> int:
         tp, k, lam2 = planning.propose(args.height, args.period, args.target)
         print(f"proposal for |lambda| near {args.target}: t'={tp:.4f} s, kappa={k:.4f}, |lambda| = "
               + ", ".join(f"{abs(v):.3f}" for v in lam2))
+    if args.plot:
+        planning.plot_steps(args.height, args.period, args.t_prime, args.kappa, args.plot)
+        print(f"phase portrait of predicted steps: {args.plot}")
     return 0
 
 
@@ -163,6 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--t-prime", type=float, default=0.185, help="time to velocity reversal t' (s)")
     pp.add_argument("--kappa", type=float, default=0.4, help="goal bias kappa")
     pp.add_argument("--target", type=float, default=None, help="also propose t' and kappa for this |lambda|")
+    pp.add_argument("--plot", default=None, metavar="PNG", help="plot the phase portrait of a few predicted steps")
     pp.set_defaults(func=_cmd_plan)
 
     prep = sub.add_parser("report", help="regenerate a run folder's plots and index.html from its log")

@@ -42,3 +42,38 @@ def propose(height: float, period: float, target: float = 0.8):
                     for k2 in k + 2 * scale * np.arange(-5, 6)))
         _, tp, k = best
     return float(tp), float(k), eigenvalues(height, period, tp, k)
+
+
+def plot_steps(height, period, t_prime, kappa, path, steps: int = 6, x0=(0.05, 0.2)):
+    """Phase portrait of a few steps of the PIP on flat ground under the planner's law, from a
+    disturbed start (x0 = (x, ẋ) at a switch), with the footsteps marked."""
+    check(height, period, t_prime, kappa)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pip = _core.PrismaticInvertedPendulum(_core.FlatSurface(height))
+    w = np.sqrt(9.81 / height)
+    x, dx = x0
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for k in range(steps):
+        xp = x + dx / (w * np.tanh(w * t_prime)) + kappa * x
+        s = _core.PipState(x, dx, 0.0, 0.0)
+        xs, vs = [x], [dx]
+        for _ in range(40):
+            s = pip.integrate(s, np.array([xp, 0.0, 0.0]), period / 40)
+            xs.append(s.x)
+            vs.append(s.dx)
+        ax.plot(xs, vs, lw=1, label=f"step {k + 1}")
+        ax.plot(xp, 0.0, "kx")
+        x, dx = s.x, s.dx
+    lam = eigenvalues(height, period, t_prime, kappa)
+    ax.set_xlabel("CoM x [m] (x: footsteps)")
+    ax.set_ylabel("CoM velocity [m/s]")
+    ax.set_title(f"h={height} T={period} t'={t_prime} kappa={kappa}: |lambda|=" + ", ".join(f"{abs(v):.2f}" for v in lam))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -16,7 +16,9 @@ const char* kNames[WalkingBehavior::kTelemetry] = {
     "plan_time", "plan_iterations", "plan_clamped", "plan_extension", "swing_target_x", "swing_target_y",
     "swing_target_z", "swing_des_x", "swing_des_y", "swing_des_z", "est_quat_x", "est_quat_y", "est_quat_z",
     "est_quat_w", "status", "transition_weight", "com_height_des", "goal_x", "touchdown_time", "released",
-    "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit"};
+    "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit",
+    "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
+    "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w"};
 
 void setGains(Task& t, const TaskGains& g, int first) {
   for (int i = 0; i < t.dim(); ++i) {
@@ -297,7 +299,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   telemetry_[2] = steps_;
   telemetry_.segment<3>(3) = com;
   telemetry_.segment<3>(6) = model_->comVelocity();
-  telemetry_.segment<4>(25) = Eigen::Quaterniond(R).coeffs();
+  telemetry_.segment<4>(25) = Eigen::Quaterniond(estimator_->rotation()).coeffs();  // the estimator's, always
   telemetry_[29] = static_cast<double>(status);
   telemetry_[30] = w;
   telemetry_[31] = z_des;
@@ -307,6 +309,8 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   int deficit = 0;
   for (const auto& l : c->levels()) deficit += l.dim - l.rank;
   telemetry_[39] = deficit;
+  telemetry_.segment<4>(40) = Eigen::Quaterniond(estimator_->gyroOnlyRotation()).coeffs();
+  telemetry_.segment<4>(44) = Eigen::Quaterniond(estimator_->mocapOnlyRotation()).coeffs();
 }
 
 }  // namespace wbosc

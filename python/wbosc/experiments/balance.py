@@ -182,6 +182,11 @@ def metrics_from_log(log, timing, fell, steps):
         "yaw_drift_max_rad": float(np.abs(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y ** 2 + z ** 2)))[rel].max()) if rel.any() else None,
         "truth_used_by_robot": False,
     }
+    # the estimator against truth and its two baselines, from the same run's messages (the
+    # estimator runs in every run; with --state truth the controller just does not use it)
+    from .stand import orientation_errors
+
+    out.update(orientation_errors(log, rel))
     return out
 
 
@@ -221,7 +226,9 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
     default_duration = {"balance": 20.0, "walk": 20.0, "terrain": 25.0}[mode]
     duration = default_duration if duration is None else duration
     log, timing, fell, steps = simulate(preset, seed, duration, pushes, world, params, quiet=quiet)
-    metrics = dict(experiment=mode, preset=preset, seed=seed, **metrics_from_log(log, timing, fell, steps))
+    metrics = dict(experiment=mode, preset=preset, seed=seed,
+                   state_source=params["state"] or ("truth" if preset == "ideal" else "estimator"),
+                   **metrics_from_log(log, timing, fell, steps))
     if mode == "walk":
         com = log["com_position"][-1]
         metrics["goal"] = list(goal)
