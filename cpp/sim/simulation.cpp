@@ -282,7 +282,8 @@ void Simulation::stepOnce() {
       const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
       const double* wq = d_->xquat + 4 * torso_;
       double vel[6];
-      mj_objectVelocity(m_, d_, mjOBJ_BODY, torso_, vel, 1);  // local frame: [ω; v]
+      // mjOBJ_XBODY: at the body frame's origin (mjOBJ_BODY would give its centre of mass's velocity)
+      mj_objectVelocity(m_, d_, mjOBJ_XBODY, torso_, vel, 1);  // local frame: [ω; v]
       truth_q_.head<3>() = p;
       truth_q_.segment<4>(3) << wq[1], wq[2], wq[3], wq[0];
       truth_v_.head<3>() << vel[3], vel[4], vel[5];
@@ -364,7 +365,7 @@ void Simulation::logRow(double t) {
   put(1, d_->xpos + 3 * torso_, 3);
   put(2, d_->xquat + 4 * torso_, 4);
   double vel[6];
-  mj_objectVelocity(m_, d_, mjOBJ_BODY, torso_, vel, 0);
+  mj_objectVelocity(m_, d_, mjOBJ_XBODY, torso_, vel, 0);  // the torso frame origin's velocity
   put(3, vel + 3, 3);
   put(4, vel, 3);
   put(5, d_->subtree_com + 3 * torso_, 3);

@@ -150,7 +150,16 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
 void WalkingBehavior::planStep(double time) noexcept {
   const double t_plan = time - phase_start_;
   const double time_to_switch = std::max(0.0, opt_.lifting - t_plan) + opt_.landing;
-  const Eigen::Vector3d com = model_->comPosition(), vcom = model_->comVelocity();
+  const Eigen::Vector3d com = model_->comPosition();
+  // The planner's CoM velocity leads the measured one by the torso's rotation rate: the velocity
+  // of a point `planner_rate_lead` above the CoM along the torso axis. With series elastic
+  // actuators the torso rolls and pitches while the stance torques lag, and the point-mass
+  // pendulum then under-predicts the divergence; the rate term steps further out in the
+  // direction the torso falls (docs/experiments.md).
+  const Eigen::Matrix3d Rb = model_->baseRotation();
+  const Eigen::Vector3d omega = Rb * model_->v().segment<3>(3);
+  const Eigen::Vector3d vcom =
+      model_->comVelocity() + omega.cross(Rb * Eigen::Vector3d(0.0, 0.0, opt_.planner_rate_lead));
   const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
   PlannerParams p = opt_.planner;
   const double elapsed = std::max(0.0, time - opt_.release_time);

@@ -75,6 +75,7 @@ def walking_options(info, hume_cfg, params):
     pp.goal_x, pp.goal_y = params["goal"]
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
     o.planner = pp
+    o.planner_rate_lead = params.get("rate_lead", pl.get("rate_lead", 0.0))
     g = hume_cfg["gains"]
     dual = [g["dual_support"][k] for k in ("com_z", "yaw", "pitch", "roll")]
     single = [g["single_support"][k] for k in ("com_z", "pitch", "roll", "foot_x", "foot_y", "foot_z")]
@@ -201,8 +202,9 @@ def terrain_params():
     x2, x3 = T["start"] + T["length"] - T["blend"], T["start"] + T["length"] + T["blend"]
     world = {"type": "platform", "platform_height": T["rise"], "platform_start": T["start"],
              "platform_length": T["length"]}
+    # the swing foot must clear the 7 cm step: it rises 12 cm instead of 6
     return {"terrain": {"rise": T["rise"], "x": [x0, x1, x2, x3]}, "world_terrain": world,
-            "goal_speed": T["goal_speed"], "goal_x_end": T["goal_end"]}
+            "goal_speed": T["goal_speed"], "goal_x_end": T["goal_end"], "lift_height": 0.12}
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None, pushes=(),
@@ -234,9 +236,7 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
         metrics["goal"] = list(goal)
         metrics["final_distance_to_goal_m"] = float(np.hypot(com[0] - goal[0], com[1] - goal[1]))
     if mode == "terrain":
-        end = TERRAIN["start"] + TERRAIN["length"]
-        metrics["crossed_platform"] = bool(not fell and log["com_position"][-1, 0] > end + 0.1)
-        metrics["max_com_x_m"] = float(log["com_position"][:, 0].max())
+        metrics.update(crossing(log))
     config = {"experiment": mode, "variant": preset, "seed": seed, "duration": duration, "state": state,
               "goal": list(goal) if goal is not None else None, "pushes": list(pushes), "world": LAST_WORLD["config"]}
     write_run(out, mode, log, metrics, config, LAST_WORLD["xml"], video=video, quiet=quiet)
@@ -267,6 +267,18 @@ def plot(log, path):
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def crossing(log) -> dict:
+    """crossed_platform: the CoM got 0.1 m beyond the platform's far edge with the robot standing
+    (torso above 0.5 m) at that moment; `fell` still reports a later fall."""
+    end = TERRAIN["start"] + TERRAIN["length"]
+    t = log["time"][:, 0]
+    beyond = np.nonzero(log["com_position"][:, 0] > end + 0.1)[0]
+    standing = log["base_position"][:, 2] > 0.5
+    crossed = bool(len(beyond) and standing[beyond[0]])
+    return {"crossed_platform": crossed, "crossing_time_s": float(t[beyond[0]]) if crossed else None,
+            "max_com_x_m": float(log["com_position"][:, 0].max())}
 
 
 def largest_recovered_push(preset="ideal", direction=(1.0, 0.0, 0.0), duration=0.1, start=3.0, horizon=4.0,

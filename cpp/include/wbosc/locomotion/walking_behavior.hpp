@@ -41,6 +41,7 @@ struct WalkingOptions {
   double touchdown_speed = 0.3;       // downward speed at the end of landing, and after it (m/s)
   double max_late = 0.1;              // s the landing may overrun before the step is forced
   double plan_fraction = 0.7;         // of the lifting phase
+  double planner_rate_lead = 0.0;     // m: planner CoM velocity + ω_torso × (this · torso z axis)
   // planner
   PlannerParams planner;
   double com_height = -1.0;           // desired CoM height over flat ground (< 0: the height at release)
