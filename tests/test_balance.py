@@ -60,5 +60,5 @@ def test_realistic_world_balances():
     log, timing, fell, steps = balance.simulate("realistic", duration=7.8)
     m = balance.metrics_from_log(log, timing, fell, steps)
     assert not fell and steps >= 20
-    assert m["max_orientation_error_rad"] <= 0.06
+    assert m["max_orientation_error_rad"] <= 0.05  # the paper's bound (Fig. 6d)
     assert m["orientation_estimate_error_rms_rad"] < m["orientation_mocap_only_error_rms_rad"]
