@@ -25,7 +25,7 @@ StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
   eo.led_pattern = opt_.led_pattern;
   eo.foot_frames = {model_->trackedFrameIndex(opt_.left_foot), model_->trackedFrameIndex(opt_.right_foot)};
   eo.lambda = opt_.estimator_lambda;
-  estimator_ = std::make_unique<StateEstimator>(*model_, eo);
+  state_ = std::make_unique<StateSource>(*model_, eo, opt_.use_truth_state);
   std::vector<TaskSpec> tasks = {{"com", TaskType::kCom, "", {0, 2}, 0},
                                  {"body", TaskType::kOrientation, "", {1, 0}, 0}};
   WboscOptions wo;
@@ -50,26 +50,17 @@ StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
   controller_->internal_force_reference[0] = opt_.internal_force;
   controller_->internal_force_gain = opt_.internal_force_gain;
   controller_->internal_force_feedback = opt_.internal_force_feedback;
-  truth_q_ = model_->neutralConfiguration();
-  truth_v_ = Eigen::VectorXd::Zero(model_->nv());
 }
 
 void StandBehavior::provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept {
-  if (q.size() != truth_q_.size() || v.size() != truth_v_.size()) return;
-  truth_q_ = q;
-  truth_v_ = v;
-  have_truth_ = true;
+  state_->provideTruth(q, v);
 }
 
 void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& out) noexcept {
   out.torque.setZero(model_->numActuated());
   for (auto& s : out.swing_leg) s = false;
-  estimator_->update(time, in, *model_);
   Status status = Status::kNotUpdated;
-  const bool truth = opt_.use_truth_state && have_truth_;
-  const bool state_ok = truth ? model_->update(truth_q_, truth_v_) == Status::kOk
-                              : estimator_->initialized() && model_->update(estimator_->q(), estimator_->v()) == Status::kOk;
-  if (state_ok) {
+  if (state_->update(time, in, *model_)) {
     if (!released_ && time >= opt_.release_time) {
       released_ = true;
       release_at_ = time;
@@ -109,7 +100,7 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
       out.torque = controller_->torque();
     }
   }
-  const Eigen::VectorXd& q = estimator_->q();
+  const Eigen::VectorXd& q = state_->estimator().q();
   telemetry_.head<7>() = q.head<7>();
   telemetry_.segment<3>(7) = model_->updated() ? model_->comPosition() : Eigen::Vector3d::Zero();
   telemetry_[10] = com_des_[0];
@@ -119,9 +110,9 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
   telemetry_[14] = controller_->predictedInternalForces()[0];
   telemetry_[15] = static_cast<double>(status);
   telemetry_[16] = released_ ? 1.0 : 0.0;
-  telemetry_.segment<4>(17) = Eigen::Quaterniond(estimator_->gyroOnlyRotation()).coeffs();
-  telemetry_.segment<4>(21) = Eigen::Quaterniond(estimator_->mocapOnlyRotation()).coeffs();
-  telemetry_[25] = static_cast<double>(estimator_->status());
+  telemetry_.segment<4>(17) = Eigen::Quaterniond(state_->estimator().gyroOnlyRotation()).coeffs();
+  telemetry_.segment<4>(21) = Eigen::Quaterniond(state_->estimator().mocapOnlyRotation()).coeffs();
+  telemetry_[25] = static_cast<double>(state_->estimator().status());
   telemetry_.segment<3>(26) = model_->updated() ? model_->comVelocity() : Eigen::Vector3d::Zero();
   telemetry_[29] = statics_force_;
   telemetry_[30] = static_cast<double>(controller_->contactViolations());

@@ -56,7 +56,7 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options) : opt_(std::move(option
   eo.led_pattern = opt_.led_pattern;
   eo.foot_frames = {lfoot_, rfoot_};
   eo.lambda = opt_.estimator_lambda;
-  estimator_ = std::make_unique<StateEstimator>(*model_, eo);
+  state_ = std::make_unique<StateSource>(*model_, eo, opt_.use_truth_state);
   if (opt_.dual_gains.kp.size() != 4 || opt_.single_gains.kp.size() != 6)
     throw std::invalid_argument("WalkingBehavior: dual gains need 4 entries, single gains 6");
   WboscOptions wo;
@@ -91,18 +91,13 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options) : opt_(std::move(option
     surface_ = std::make_unique<FlatSurface>(h0);
   pip_ = std::make_unique<PrismaticInvertedPendulum>(*surface_);
   planner_ = std::make_unique<PhaseSpacePlanner>(*pip_);
-  truth_q_ = model_->neutralConfiguration();
-  truth_v_ = Eigen::VectorXd::Zero(model_->nv());
   tau_ = Eigen::VectorXd::Zero(model_->numActuated());
   swing_left_ = opt_.first_swing_left;
   com_height_ = h0;
 }
 
 void WalkingBehavior::provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept {
-  if (q.size() != truth_q_.size() || v.size() != truth_v_.size()) return;
-  truth_q_ = q;
-  truth_v_ = v;
-  have_truth_ = true;
+  state_->provideTruth(q, v);
 }
 
 double WalkingBehavior::groundHeight(double x, double y) const noexcept {
@@ -222,11 +217,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   const bool single = phase_ == WalkPhase::kLifting || phase_ == WalkPhase::kLanding;
   stance[0] = !single || !swing_left_;
   stance[1] = !single || swing_left_;
-  estimator_->update(time, in, *model_, &stance);
-  const bool truth = opt_.use_truth_state && have_truth_;
-  const bool ok = truth ? model_->update(truth_q_, truth_v_) == Status::kOk
-                        : estimator_->initialized() && model_->update(estimator_->q(), estimator_->v()) == Status::kOk;
-  if (!ok) return;
+  if (!state_->update(time, in, *model_, &stance)) return;
   const Eigen::Matrix3d R = model_->baseRotation();
   const double yaw = std::atan2(R(1, 0), R(0, 0));
   if (!started_) {
@@ -308,18 +299,18 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   telemetry_[2] = steps_;
   telemetry_.segment<3>(3) = com;
   telemetry_.segment<3>(6) = model_->comVelocity();
-  telemetry_.segment<4>(25) = Eigen::Quaterniond(estimator_->rotation()).coeffs();  // the estimator's, always
+  telemetry_.segment<4>(25) = Eigen::Quaterniond(state_->estimator().rotation()).coeffs();  // the estimator's, always
   telemetry_[29] = static_cast<double>(status);
   telemetry_[30] = w;
   telemetry_[31] = z_des;
   telemetry_[34] = released_ ? 1.0 : 0.0;
-  telemetry_[35] = static_cast<double>(estimator_->status());
+  telemetry_[35] = static_cast<double>(state_->estimator().status());
   telemetry_.segment<3>(36) = model_->framePosition(swingFootFrame());
   int deficit = 0;
   for (const auto& l : c->levels()) deficit += l.dim - l.rank;
   telemetry_[39] = deficit;
-  telemetry_.segment<4>(40) = Eigen::Quaterniond(estimator_->gyroOnlyRotation()).coeffs();
-  telemetry_.segment<4>(44) = Eigen::Quaterniond(estimator_->mocapOnlyRotation()).coeffs();
+  telemetry_.segment<4>(40) = Eigen::Quaterniond(state_->estimator().gyroOnlyRotation()).coeffs();
+  telemetry_.segment<4>(44) = Eigen::Quaterniond(state_->estimator().mocapOnlyRotation()).coeffs();
 }
 
 }  // namespace wbosc

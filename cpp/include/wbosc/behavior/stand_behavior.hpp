@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "wbosc/control/wbosc_controller.hpp"
-#include "wbosc/estimation/state_estimator.hpp"
+#include "wbosc/estimation/state_source.hpp"
 #include "wbosc/model/robot_model.hpp"
 #include "wbosc/robot_io.hpp"
 
@@ -56,18 +56,16 @@ class StandBehavior : public RobotSoftware {
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   const RobotModel& model() const { return *model_; }
   const WboscController& controller() const { return *controller_; }
-  const StateEstimator& estimator() const { return *estimator_; }
+  const StateEstimator& estimator() const { return state_->estimator(); }
 
  private:
   StandOptions opt_;
   std::unique_ptr<RobotModel> model_;
-  std::unique_ptr<StateEstimator> estimator_;
+  std::unique_ptr<StateSource> state_;
   std::unique_ptr<WboscController> controller_;
   Eigen::Vector3d com_des_ = Eigen::Vector3d::Zero(), com_release_ = Eigen::Vector3d::Zero();
   double release_at_ = 0.0, statics_force_ = 0.0;
   bool released_ = false, first_released_tick_ = false;
-  Eigen::VectorXd truth_q_, truth_v_;
-  bool have_truth_ = false;
   Eigen::Matrix<double, kTelemetry, 1> telemetry_ = Eigen::Matrix<double, kTelemetry, 1>::Zero();
 };
 

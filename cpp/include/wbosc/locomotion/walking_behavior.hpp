@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "wbosc/control/wbosc_controller.hpp"
-#include "wbosc/estimation/state_estimator.hpp"
+#include "wbosc/estimation/state_source.hpp"
 #include "wbosc/model/robot_model.hpp"
 #include "wbosc/planning/phase_space_planner.hpp"
 #include "wbosc/robot_io.hpp"
@@ -81,7 +81,7 @@ class WalkingBehavior : public RobotSoftware {
 
   WalkingOptions opt_;
   std::unique_ptr<RobotModel> model_;
-  std::unique_ptr<StateEstimator> estimator_;
+  std::unique_ptr<StateSource> state_;
   std::unique_ptr<WboscController> dual_, single_left_, single_right_;  // single_left_: left foot is the stance
   std::unique_ptr<HeightSurface> surface_;
   std::unique_ptr<PrismaticInvertedPendulum> pip_;
@@ -96,8 +96,7 @@ class WalkingBehavior : public RobotSoftware {
   Eigen::Vector3d transition_force_ = Eigen::Vector3d::Zero();
   double com_height_ = 0.8, yaw_ref_ = 0.0;
   PlanResult plan_;
-  Eigen::VectorXd truth_q_, truth_v_, tau_;
-  bool have_truth_ = false;
+  Eigen::VectorXd tau_;
   Eigen::Matrix<double, kTelemetry, 1> telemetry_ = Eigen::Matrix<double, kTelemetry, 1>::Zero();
 };
 
