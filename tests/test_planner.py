@@ -65,7 +65,9 @@ def test_newton_converges_in_bounded_iterations_on_the_curved_surface(rng):
         r = planner.plan(now, np.array([now.x - 0.05, 0.14, 0.0]), 0.2, -1, 0.0, p)
         assert r.converged and r.iterations <= 8
         # the step really reverses the velocity t' after the switch (before the goal bias)
-        foot = np.array(r.footstep) - [p.kappa_x * (r.switch_state.x - p.goal_x), p.kappa_y * (r.switch_state.y - p.goal_y)]
+        bias = np.clip([p.kappa_x * (r.switch_state.x - p.goal_x), p.kappa_y * (r.switch_state.y - p.goal_y)],
+                       -p.max_goal_bias, p.max_goal_bias)
+        foot = np.array(r.footstep) - bias
         if not r.clamped:
             pip = c.PrismaticInvertedPendulum(surf)
             after = pip.integrate(r.switch_state, np.array([foot[0], foot[1], 0.0]), p.t_prime_x)

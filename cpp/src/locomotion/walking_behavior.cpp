@@ -113,6 +113,13 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
       // eq. 2 from the last dual-support torque: the lifting foot's reaction force
       transition_force_ = dual_->transitionForce(swing_left_ ? 0 : 1);
       lift_start_ = model_->framePosition(swingFootFrame());
+      // clear the terrain within a step's reach: the lift height is added to the highest ground
+      // within ±0.35 m of the lift-off point (a step up onto the platform needs it)
+      lift_clearance_ = 0.0;
+      for (int k = -7; k <= 7; ++k) {
+        const double x = lift_start_[0] + 0.05 * k;
+        lift_clearance_ = std::max(lift_clearance_, groundHeight(x, lift_start_[1]) - groundHeight(lift_start_[0], lift_start_[1]));
+      }
       WboscController& c = swing_left_ ? *single_right_ : *single_left_;
       c.resetIntegrals();
       break;
@@ -189,8 +196,9 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
   } else if (phase_ == WalkPhase::kLifting) {
     const double T = opt_.lifting, s = std::clamp(t / T, 0.0, 1.0);
     swing.desired_position = lift_start_;
-    swing.desired_position[2] += opt_.lift_height * (3 * s * s - 2 * s * s * s);
-    swing.desired_velocity[2] = opt_.lift_height * (6 * s - 6 * s * s) / T;
+    const double H = opt_.lift_height + lift_clearance_;
+    swing.desired_position[2] += H * (3 * s * s - 2 * s * s * s);
+    swing.desired_velocity[2] = H * (6 * s - 6 * s * s) / T;
   } else if (phase_ == WalkPhase::kLanding) {
     // a third-order polynomial to the landing point, arriving with a small downward speed; after
     // the nominal time the foot keeps descending until the switch closes (late touchdown)

@@ -109,8 +109,8 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
       if (!foot.allFinite()) foot = Eigen::Vector2d(sw.x, sw.y);
     }
     // goal bias: x_p = x_reversal + κ (x_switch − x_goal)
-    foot[0] += p.kappa_x * (sw.x - p.goal_x);
-    foot[1] += p.kappa_y * (sw.y - p.goal_y);
+    foot[0] += std::clamp(p.kappa_x * (sw.x - p.goal_x), -p.max_goal_bias, p.max_goal_bias);
+    foot[1] += std::clamp(p.kappa_y * (sw.y - p.goal_y), -p.max_goal_bias, p.max_goal_bias);
     // the closest reachable step
     const Eigen::Vector2d raw = foot;
     foot[0] = std::clamp(foot[0], sw.x - p.max_step_x, sw.x + p.max_step_x);

@@ -202,9 +202,8 @@ def terrain_params():
     x2, x3 = T["start"] + T["length"] - T["blend"], T["start"] + T["length"] + T["blend"]
     world = {"type": "platform", "platform_height": T["rise"], "platform_start": T["start"],
              "platform_length": T["length"]}
-    # the swing foot must clear the 7 cm step: it rises 12 cm instead of 6
     return {"terrain": {"rise": T["rise"], "x": [x0, x1, x2, x3]}, "world_terrain": world,
-            "goal_speed": T["goal_speed"], "goal_x_end": T["goal_end"], "lift_height": 0.12}
+            "goal_speed": T["goal_speed"], "goal_x_end": T["goal_end"]}
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None, pushes=(),

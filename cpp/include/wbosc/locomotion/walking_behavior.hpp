@@ -37,7 +37,7 @@ struct WalkingOptions {
   bool use_truth_state = false;
   // Table II timings (s)
   double transition = 0.024, lifting = 0.145, landing = 0.15, dual_support = 0.016;
-  double lift_height = 0.06;          // swing foot rise above its lift-off point (m)
+  double lift_height = 0.06;          // swing foot rise above the highest ground within reach (m)
   double touchdown_speed = 0.3;       // downward speed at the end of landing, and after it (m/s)
   double max_late = 0.1;              // s the landing may overrun before the step is forced
   double plan_fraction = 0.7;         // of the lifting phase
@@ -94,7 +94,7 @@ class WalkingBehavior : public RobotSoftware {
   Eigen::Vector3d lift_start_ = Eigen::Vector3d::Zero(), landing_start_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d landing_target_ = Eigen::Vector3d::Zero(), touchdown_point_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d transition_force_ = Eigen::Vector3d::Zero();
-  double com_height_ = 0.8, yaw_ref_ = 0.0;
+  double com_height_ = 0.8, yaw_ref_ = 0.0, lift_clearance_ = 0.0;
   PlanResult plan_;
   Eigen::VectorXd tau_;
   Eigen::Matrix<double, kTelemetry, 1> telemetry_ = Eigen::Matrix<double, kTelemetry, 1>::Zero();

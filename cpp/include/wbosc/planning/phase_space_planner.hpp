@@ -100,6 +100,8 @@ struct PlannerParams {
   double t_prime_x = 0.185, t_prime_y = 0.18;  // Table II
   double kappa_x = 0.4, kappa_y = 0.4;         // Table II (sign: see the header comment)
   double goal_x = 0.0, goal_y = 0.0;
+  double max_goal_bias = 0.05;                 // m: |κ (x_switch − x_goal)| per axis is capped (a far goal
+                                               // pulls with bounded steps instead of one huge one)
   double step_period = 0.335;                  // nominal switch-to-switch time (for the hybrid rule)
   // reachable steps, relative to the CoM at the switch: x in [−max_step_x, max_step_x];
   // y measured outward on the swing leg's side in [min_step_y, max_step_y]
