@@ -27,7 +27,7 @@ $(VENV)/.install-stamp: $(VENV)/.deps-stamp $(SOURCES)
 install: $(VENV)/.install-stamp
 
 demo: install
-	$(BIN)/wbosc run balance --variant ideal --duration 10 --out runs/demo --quiet
+	$(BIN)/wbosc run balance --duration 10 --out runs/demo --quiet
 
 test: test-python test-cpp
 
