@@ -84,10 +84,19 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_config(args) -> int:
+    from . import config as config_mod
     from .experiments import world_for
     from .report.tomlw import dumps
 
-    print(dumps({"experiment": args.experiment, "variant": args.variant, "world": world_for(args.experiment, args.variant)}))
+    world = world_for(args.experiment, args.variant)
+    own = config_mod.load("experiments")
+    section = {"walk": "balance", "wedge": "wedge"}.get(args.experiment, args.experiment)
+    params = dict(own.get(section, {}))
+    if args.experiment == "wedge":
+        params = {**own["stand"], **params}
+    if args.experiment == "terrain":
+        params = {**own["balance"], "terrain": own["terrain"]}
+    print(dumps({"experiment": args.experiment, "variant": args.variant, "parameters": params, "world": world}))
     return 0
 
 

@@ -20,8 +20,9 @@ from ..models import hume
 from ..sim import world as world_mod
 from ..sim.progress import run_with_progress
 
-SUPPORT_TIME = 0.3
-BASE_HEIGHT = 0.84  # m: torso origin above the ground at the start (CoM about 0.89 m)
+_CFG = config_mod.load("experiments")
+SUPPORT_TIME = _CFG["balance"]["support_time"]
+BASE_HEIGHT = _CFG["balance"]["base_height"]  # m: torso origin above the ground at the start
 
 IDEAL_WORLD = {
     "latency": {"link_delay": 0.0},
@@ -36,7 +37,7 @@ IDEAL_WORLD = {
 PRESETS = ("realistic", "ideal")
 
 
-START_SHIFT = 0.05  # m: the torso starts shifted toward the first stance foot (the left)
+START_SHIFT = _CFG["balance"]["start_shift"]  # m: toward the first stance foot (the left)
 
 
 def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397, shift=START_SHIFT):
@@ -96,8 +97,8 @@ def walking_options(info, hume_cfg, params):
     return o
 
 
-DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": 0.06, "terrain": None, "goal_speed": 0.0,
-            "torque_limit": [50.0, 150.0, 150.0, 50.0, 150.0, 150.0],
+DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": _CFG["balance"]["lift_height"], "terrain": None,
+            "goal_speed": 0.0, "torque_limit": _CFG["balance"]["torque_limit"],
             "goal_x_end": 0.0}
 
 
@@ -191,7 +192,7 @@ def metrics_from_log(log, timing, fell, steps):
     return out
 
 
-TERRAIN = {"rise": 0.07, "start": 0.6, "length": 0.6, "blend": 0.15, "goal_speed": 0.12, "goal_end": 2.2}
+TERRAIN = dict(_CFG["terrain"])
 
 
 def terrain_params():

@@ -8,37 +8,22 @@ can be scheduled. The robot software sees sensor messages only.
 from __future__ import annotations
 
 import pathlib
-import time
 
 import numpy as np
 
 from .. import _core, config as config_mod
 from ..errors import InputError
 from ..models import hume
-from ..rundir import run_folder, write_metrics
 from ..sim import world as world_mod
 from ..sim.progress import run_with_progress
 
+_CFG = config_mod.load("experiments")["stand"]
 DEFAULTS = {
-    "duration": 5.0,
-    "support_time": 0.3,           # s the torso is held (the controller runs from release_time)
-    "release_time": 0.01,          # s: after the first motion-capture frames
-    "split": 0.3,                  # m, left foot ahead of the right
-    "com_height_offset": 0.0,
-    "internal_force": 30.0,        # N, pushing the feet apart
-    "internal_force_gain": 1.0,
-    "internal_force_feedback": True,
-    "kp": [100.0, 270.0, 200.0, 210.0],   # CoM x, CoM z, pitch, roll (Table I for z, pitch, roll)
-    "ki": [5.0, 20.0, 20.0, 35.0],
-    "kd": [20.0, 10.0, 15.0, 10.0],
-    "torque_limit": [50.0, 150.0, 150.0, 50.0, 150.0, 150.0],
-    "estimator_lambda": 1.0,       # m², Appendix C regularisation (docs/estimation.md)
+    **_CFG,
     "state": "estimator",          # estimator | truth (comparison only: the controller sees the true state)
-    "foot_y": 0.1397,              # m, lateral foot position (hip width by default)
     "terrain": None,               # world override (wedge experiment)
     "feet": None,                  # explicit foot-point targets [[x,y,z],[x,y,z]] (left, right)
     "normals": [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]],
-    "friction": 0.8,               # the controller's friction coefficient (feasibility, statics)
     "internal_force_statics": False,
     "ellipse": None,               # {"ax", "az", "period", "start"}: CoM on an ellipse (Fig. 8b)
 }

@@ -26,8 +26,11 @@ from ..errors import InputError
 from ..models import hume
 from . import stand
 
-PAPER_INTERNAL_FORCE = 100.0  # N (Sec. VI-B)
-FEEDBACK_GAIN = 2.0
+from .. import config as config_mod
+
+_CFG = config_mod.load("experiments")["wedge"]
+PAPER_INTERNAL_FORCE = _CFG["internal_force"]  # N (Sec. VI-B)
+FEEDBACK_GAIN = _CFG["feedback_gain"]
 
 VARIANTS = {
     "hold": dict(angle=45.0, feedback=True),
@@ -42,7 +45,8 @@ VARIANTS = {
 DEFAULT_DURATION = {"hold": 5.0, "ellipse": 8.0, "impedance": 6.0, "ff20": 5.0, "fb20": 5.0, "ff45": 5.0}
 
 
-def wedge_geometry(info, angle_deg: float, half_split: float = 0.15, foot_y: float = 0.05, clearance=0.002):
+def wedge_geometry(info, angle_deg: float, half_split: float = _CFG["half_split"], foot_y: float = _CFG["foot_y"],
+                   clearance=0.002):
     """Foot-point targets on the two panels and the panels' normals (into the robot)."""
     th = math.radians(angle_deg)
     r = info.metadata["foot_sphere_radius"] + clearance
