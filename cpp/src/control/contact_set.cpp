@@ -76,13 +76,13 @@ Eigen::MatrixXd ContactSet::dynamicallyConsistentInverseUNs() const {
   return psi_.rightCols(na_) * phi_pinv_.pinv();
 }
 
-void internalForceMatrix(const std::vector<Eigen::Vector3d>& p, Eigen::Ref<Eigen::MatrixXd> w) noexcept {
+void ContactSet::internalForceMatrix(Eigen::Ref<Eigen::MatrixXd> w) const noexcept {
   w.setZero();
-  const int k = static_cast<int>(p.size());
+  const int k = numContacts();
   int row = 0;
   for (int i = 0; i < k; ++i) {
     for (int j = i + 1; j < k; ++j, ++row) {
-      Eigen::Vector3d x = p[static_cast<std::size_t>(i)] - p[static_cast<std::size_t>(j)];
+      Eigen::Vector3d x = contactPosition(i) - contactPosition(j);
       const double n = x.norm();
       if (n > 1e-9) x /= n; else x.setZero();  // coincident contacts: no measurable tension
       w.block<1, 3>(row, 3 * i) = x.transpose();

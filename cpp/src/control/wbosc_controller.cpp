@@ -174,20 +174,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
 }
 
 void WboscController::computeInternalForces(const RobotModel& model) noexcept {
-  const int k = contacts_.numContacts();
-  // W_int from the current contact positions (same as internalForceMatrix(), without a vector copy)
-  {
-    W_.setZero();
-    int row = 0;
-    for (int i = 0; i < k; ++i)
-      for (int j = i + 1; j < k; ++j, ++row) {
-        Eigen::Vector3d x = contacts_.contactPosition(i) - contacts_.contactPosition(j);
-        const double n = x.norm();
-        if (n > 1e-9) x /= n; else x.setZero();
-        W_.block<1, 3>(row, 3 * i) = x.transpose();
-        W_.block<1, 3>(row, 3 * j) = -x.transpose();
-      }
-  }
+  contacts_.internalForceMatrix(W_);
   const Eigen::MatrixXd& Jbar = contacts_.supportJacobianBar();
   const Eigen::MatrixXd& Lstar = contacts_.actuationNullProjector();
   // X = J̄*_{i|l} = L* U J̄s Wᵀ  (na x n_int)

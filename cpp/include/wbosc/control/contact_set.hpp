@@ -70,6 +70,12 @@ class ContactSet {
   void reactionForces(const RobotModel& model, const Eigen::Ref<const Eigen::VectorXd>& tau,
                       Eigen::Ref<Eigen::VectorXd> out) const noexcept;
 
+  // Internal-force matrix W_int at the current contact positions (eqs. 7-10 generalised): one row
+  // per pair (i < j), the tension/compression x̂_ijᵀ (f_i − f_j), x̂_ij = (p_i − p_j)/|p_i − p_j|;
+  // k(k−1)/2 rows, positive values push the contacts apart. For two contacts this is S_t R_t Δ_t
+  // exactly. Writes into w (k(k−1)/2 x 3k). Real-time safe.
+  void internalForceMatrix(Eigen::Ref<Eigen::MatrixXd> w) const noexcept;
+
   // Inspection (allocates): Ns (eq. 34) and ŪNs (eq. 33).
   Eigen::MatrixXd nullSpaceProjector() const;
   Eigen::MatrixXd dynamicallyConsistentInverseUNs() const;
@@ -84,11 +90,6 @@ class ContactSet {
   std::vector<Eigen::Vector3d> positions_;
 };
 
-// Internal-force matrix W_int for k point contacts (eqs. 7-10 generalised): one row per pair
-// (i < j), the tension/compression x̂_ijᵀ (f_i − f_j), x̂_ij = (p_i − p_j)/|p_i − p_j|.
-// k(k−1)/2 rows; positive values push the contacts apart (compression of the robot).
-// For two contacts this is S_t R_t Δ_t of eqs. 7-10 exactly. Writes into w (size k(k−1)/2 x 3k).
-void internalForceMatrix(const std::vector<Eigen::Vector3d>& positions, Eigen::Ref<Eigen::MatrixXd> w) noexcept;
 inline int numInternalForces(int contacts) { return contacts * (contacts - 1) / 2; }
 
 }  // namespace wbosc
