@@ -62,3 +62,27 @@ def test_realistic_world_balances():
     assert not fell and steps >= 20
     assert m["max_orientation_error_rad"] <= 0.05  # the paper's bound (Fig. 6d)
     assert m["orientation_estimate_error_rms_rad"] < m["orientation_mocap_only_error_rms_rad"]
+
+
+def test_measured_step_to_step_map_matches_the_predicted_spectral_radius():
+    """After a small push, the sagittal switching states (x, ẋ) of the full simulation follow a
+    linear step-to-step map (fitted with an offset). Its spectral radius is close to the one the
+    stability tool predicts for the planner's law at this operating point; the measured pair is
+    complex where the linear pendulum predicts two real eigenvalues (docs/experiments.md)."""
+    from wbosc import planning
+
+    push = [{"start": 3.0, "duration": 0.1, "force": [30.0, 0.0, 0.0]}]
+    log, timing, fell, steps = balance.simulate("ideal", duration=14.0, pushes=push)
+    assert not fell
+    t = log["time"][:, 0]
+    td = np.unique(log["robot_touchdown_time"][log["robot_touchdown_time"] > 0])
+    k = np.searchsorted(t, td)
+    X = np.stack([log["com_position"][k, 0], log["com_velocity"][k, 0]], axis=1)[td > 3.1]
+    H = np.hstack([X[:-1], np.ones((len(X) - 1, 1))])
+    M = np.linalg.lstsq(H, X[1:], rcond=None)[0].T
+    measured = np.abs(np.linalg.eigvals(M[:, :2])).max()
+    cfg = balance._hume_cfg()["planner"]
+    period = 2 * cfg["transition"] + cfg["lifting"] + cfg["landing"] + cfg["dual_support"]
+    predicted = np.abs(planning.eigenvalues(0.91, period, cfg["t_prime"][0], cfg["kappa"][0])).max()
+    assert measured < 1.0
+    assert abs(measured - predicted) < 0.1
