@@ -6,9 +6,13 @@
 // (rank 5 of 6 for Hume in dual support), and rank-deficient task sets must not blow up.
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
+
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -31,6 +35,7 @@ class SymmetricPseudoInverse {
                                   std::to_string(kMaxSize));
     work_ = BoundedMatrix::Zero(n, n);
     solver_ = Eigen::SelfAdjointEigenSolver<BoundedMatrix>(n);
+    llt_ = Eigen::LLT<BoundedMatrix>(n);
     pinv_ = Eigen::MatrixXd::Zero(n, n);
     scaled_ = BoundedMatrix::Zero(n, n);
     inverse_values_ = BoundedVector::Zero(n);
@@ -45,6 +50,21 @@ class SymmetricPseudoInverse {
     if (n == 0) { rank_ = 0; return 0; }
     if (!m.allFinite()) { pinv_.setZero(); rank_ = -1; return -1; }
     work_ = m;
+    // Fast path (8x cheaper for 6x6): when a Cholesky factorisation exists and proves the matrix
+    // full rank under the same threshold, the pseudo-inverse is the inverse. Sufficient test:
+    // λ_min ≥ 1/tr(M⁻¹) and λ_max ≤ tr(M), so 1/tr(M⁻¹) > tol · max(tr(M), floor) implies
+    // λ_min > tol · max(λ_max, floor). Otherwise the eigen-decomposition decides the rank.
+    llt_.compute(work_);
+    if (llt_.info() == Eigen::Success) {
+      pinv_.setIdentity();
+      llt_.solveInPlace(pinv_);
+      const double trace_inverse = pinv_.trace();
+      if (trace_inverse > 0.0 && std::isfinite(trace_inverse) &&
+          1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)) {
+        rank_ = static_cast<int>(n);
+        return rank_;
+      }
+    }
     solver_.compute(work_, Eigen::ComputeEigenvectors);
     if (solver_.info() != Eigen::Success) { pinv_.setZero(); rank_ = -1; return -1; }
     const auto& values = solver_.eigenvalues();  // ascending
@@ -62,10 +82,10 @@ class SymmetricPseudoInverse {
 
   const Eigen::MatrixXd& pinv() const { return pinv_; }
   int rank() const { return rank_; }
-  const BoundedVector& eigenvalues() const { return solver_.eigenvalues(); }
 
  private:
   Eigen::SelfAdjointEigenSolver<BoundedMatrix> solver_;
+  Eigen::LLT<BoundedMatrix> llt_;
   BoundedMatrix work_, scaled_;
   Eigen::MatrixXd pinv_;
   BoundedVector inverse_values_;
