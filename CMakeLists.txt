@@ -8,7 +8,7 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
-# Never -march=native: the Pinocchio/Eigen wheels are built for the generic ABI.
+# Never build for the host CPU (no "march=native"): the Pinocchio/Eigen wheels use the generic ABI.
 
 option(WBOSC_BUILD_PYTHON "Build the nanobind Python extension" ON)
 
