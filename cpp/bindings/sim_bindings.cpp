@@ -103,7 +103,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<s::SensorConfig> sc(mod, "SensorConfig");
   sc.def(nb::init<>());
 #define F(name) sc.def_rw(#name, &s::SensorConfig::name);
-  F(joint_rate) F(joint_noise) F(joint_velocity_noise) F(motor_rate) F(motor_noise) F(torque_rate) F(torque_noise)
+  F(joint_rate) F(joint_noise) F(joint_velocity_noise) F(motor_rate) F(motor_noise) F(torque_noise)
   F(torque_bias) F(imu_rate) F(gyro_noise) F(gyro_bias) F(gyro_drift) F(accel_noise) F(imu_delay) F(mocap_rate)
   F(mocap_delay) F(mocap_noise) F(occlusion_probability) F(dropout_rate) F(dropout_duration) F(contact_rate)
   F(contact_threshold) F(contact_debounce)
@@ -244,7 +244,7 @@ void bindSim(nb::module_& mod) {
   F(urdf) F(armature) F(led_pattern) F(estimator_lambda) F(use_truth_state) F(transition) F(lifting) F(landing)
   F(dual_support) F(lift_height) F(touchdown_speed) F(max_late) F(plan_fraction) F(planner_rate_lead) F(planner) F(com_height) F(surface)
   F(surface_rise) F(surface_x0) F(surface_x1) F(surface_x2) F(surface_x3) F(goal_speed) F(goal_x_end) F(dual_gains)
-  F(single_gains) F(torque_limit_stance) F(torque_limit_swing) F(release_time) F(dt) F(foot_radius) F(first_swing_left)
+  F(single_gains) F(torque_limit_stance) F(release_time) F(dt) F(foot_radius) F(first_swing_left)
 #undef F
   nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")
       .def(nb::init<WalkingOptions>(), "options"_a)

@@ -44,7 +44,7 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   requireRate(cfg_.log_rate, "log.rate");
   const SensorConfig& s = cfg_.sensors;
   for (auto [v, n] : {std::pair{s.joint_rate, "sensors.joint_encoder.rate"}, {s.motor_rate, "sensors.motor_encoder.rate"},
-                      {s.torque_rate, "sensors.spring_torque.rate"}, {s.imu_rate, "sensors.imu.rate"},
+                      {s.imu_rate, "sensors.imu.rate"},
                       {s.mocap_rate, "sensors.mocap.rate"}, {s.contact_rate, "sensors.contact.rate"}})
     requireRate(v, n);
   for (auto [v, n] : {std::pair{s.joint_noise, "sensors.joint_encoder.noise"},
@@ -331,7 +331,7 @@ void Simulation::stepOnce() {
     const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
     const Eigen::Matrix3d R = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(d_->xmat + 9 * torso_);
     double vel[6];
-    mj_objectVelocity(m_, d_, mjOBJ_BODY, torso_, vel, 0);
+    mj_objectVelocity(m_, d_, mjOBJ_XBODY, torso_, vel, 0);  // the held point is the frame origin
     const Eigen::AngleAxisd err(support_R_ * R.transpose());
     const Eigen::Vector3d f = 20000.0 * (support_p_ - p) - 1000.0 * Eigen::Vector3d(vel[3], vel[4], vel[5]);
     const Eigen::Vector3d tq = 2000.0 * err.angle() * err.axis() - 100.0 * Eigen::Vector3d(vel[0], vel[1], vel[2]);

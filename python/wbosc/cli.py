@@ -49,8 +49,7 @@ def _cmd_run(args) -> int:
     for key in ("seed", "duration", "variant", "state", "goal"):
         if getattr(args, key) is None and key in file_cfg:
             setattr(args, key, file_cfg[key])
-    args.seed = 0 if args.seed is None else args.seed
-    args.state = args.state or "estimator"
+    args.seed = 0 if args.seed is None else args.seed  # --state stays None: each experiment has its default
     if args.experiment not in EXPERIMENTS:
         raise InputError(f"unknown experiment '{args.experiment}' (known: {', '.join(sorted(EXPERIMENTS))})")
     from . import config as config_mod
@@ -164,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--goal", type=float, nargs=2, default=None, metavar=("X", "Y"), help="walk: goal point (m)")
     pr.add_argument("--variant", default=None, help="sub-experiment (wedge: hold, ellipse, impedance, ff20, fb20, ff45; balance/walk/terrain: realistic, ideal)")
     pr.add_argument("--state", choices=["estimator", "truth"], default=None,
-                    help="what the controller uses: the estimator (default) or, for comparison only, the true state")
+                    help="what the controller uses: the estimator (default; the ideal world's default is the true state) or, for comparison only, the true state")
     pr.add_argument("--push", action="append", default=[], metavar="START,DURATION,FX,FY,FZ",
                     help="a push on the torso (s, s, N in world axes); repeatable")
     pr.set_defaults(func=_cmd_run)

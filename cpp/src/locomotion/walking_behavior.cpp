@@ -57,8 +57,11 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options) : opt_(std::move(option
   eo.foot_frames = {lfoot_, rfoot_};
   eo.lambda = opt_.estimator_lambda;
   state_ = std::make_unique<StateSource>(*model_, eo, opt_.use_truth_state);
-  if (opt_.dual_gains.kp.size() != 4 || opt_.single_gains.kp.size() != 6)
-    throw std::invalid_argument("WalkingBehavior: dual gains need 4 entries, single gains 6");
+  for (const TaskGains* g : {&opt_.dual_gains, &opt_.single_gains}) {
+    const Eigen::Index n = g == &opt_.dual_gains ? 4 : 6;
+    if (g->kp.size() != n || g->ki.size() != n || g->kd.size() != n)
+      throw std::invalid_argument("WalkingBehavior: dual gains need 4 entries (kp, ki, kd), single gains 6");
+  }
   WboscOptions wo;
   wo.dt = opt_.dt;
   wo.torque_limit = opt_.torque_limit_stance;
@@ -150,8 +153,11 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
 }
 
 void WalkingBehavior::planStep(double time) noexcept {
+  // time to the nominal switch (touchdown): the rest of the lifting phase plus the landing (when
+  // the plan is only made on entering the landing, the landing alone)
   const double t_plan = time - phase_start_;
-  const double time_to_switch = std::max(0.0, opt_.lifting - t_plan) + opt_.landing;
+  const double time_to_switch =
+      phase_ == WalkPhase::kLanding ? opt_.landing : std::max(0.0, opt_.lifting - t_plan) + opt_.landing;
   const Eigen::Vector3d com = model_->comPosition();
   // The planner's CoM velocity leads the measured one by the torso's rotation rate: the velocity
   // of a point `planner_rate_lead` above the CoM along the torso axis. With series elastic

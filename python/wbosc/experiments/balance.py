@@ -83,7 +83,6 @@ def walking_options(info, hume_cfg, params):
     o.dual_gains = _core.TaskGains(*(np.array([d[k] for d in dual]) for k in ("kp", "ki", "kd")))
     o.single_gains = _core.TaskGains(*(np.array([d[k] for d in single]) for k in ("kp", "ki", "kd")))
     o.torque_limit_stance = np.array(params["torque_limit"], dtype=float)
-    o.torque_limit_swing = o.torque_limit_stance
     o.release_time = SUPPORT_TIME
     o.foot_radius = info.metadata["foot_sphere_radius"]
     o.lift_height = params["lift_height"]
@@ -208,7 +207,7 @@ def terrain_params():
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None, pushes=(),
-        state: str = "estimator", variant: str | None = None, goal=None, mode: str = "balance", video: bool = True,
+        state: str | None = None, variant: str | None = None, goal=None, mode: str = "balance", video: bool = True,
         **_ignored) -> dict:
     from ..report import write_run
     from ..sim.world import LAST_WORLD
@@ -216,7 +215,9 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
     preset = variant or "realistic"
     if preset not in PRESETS:
         raise InputError(f"unknown world preset '{preset}' (known: {', '.join(PRESETS)})")
-    params = {"state": None if state == "estimator" and preset == "ideal" else state}
+    # default: the ideal world controls on the true state, the realistic one on its estimator
+    state = state or ("truth" if preset == "ideal" else "estimator")
+    params = {"state": state}
     if mode == "walk":
         if goal is None:
             raise InputError("walk needs --goal X Y")
@@ -228,9 +229,9 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
     default_duration = {"balance": 20.0, "walk": 20.0, "terrain": 25.0}[mode]
     duration = default_duration if duration is None else duration
     log, timing, fell, steps = simulate(preset, seed, duration, pushes, world, params, quiet=quiet)
-    metrics = dict(experiment=mode, preset=preset, seed=seed,
-                   state_source=params["state"] or ("truth" if preset == "ideal" else "estimator"),
+    metrics = dict(experiment=mode, preset=preset, seed=seed, state_source=state,
                    **metrics_from_log(log, timing, fell, steps))
+    metrics["truth_used_by_robot"] = state == "truth"
     if mode == "walk":
         com = log["com_position"][-1]
         metrics["goal"] = list(goal)

@@ -155,15 +155,17 @@ def orientation_errors(log, mask):
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, pushes=(),
-        world: dict | None = None, state: str = "estimator", video: bool = True, **_ignored) -> dict:
+        world: dict | None = None, state: str | None = None, video: bool = True, **_ignored) -> dict:
     from ..report import write_run
     from ..sim.world import LAST_WORLD
 
     duration = DEFAULTS["duration"] if duration is None else duration
+    state = state or "estimator"
     log, timing, fell, cfg = simulate(seed=seed, duration=duration, pushes=pushes, world=world,
                                       params={"state": state}, quiet=quiet)
     metrics = dict(experiment="stand", seed=seed, state_source=state,
                    **metrics_from_log(log, timing, fell, DEFAULTS["support_time"]))
+    metrics["truth_used_by_robot"] = state == "truth"
     if state == "truth":
         metrics["note"] = "COMPARISON RUN: the controller used the simulator's true state, not the estimator"
     config = {"experiment": "stand", "seed": seed, "duration": duration, "state": state,

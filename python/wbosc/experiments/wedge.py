@@ -127,11 +127,12 @@ def simulate(variant: str = "hold", seed: int = 0, duration: float | None = None
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None,
-        pushes=(), state: str = "estimator", variant: str | None = None, video: bool = True, **_ignored) -> dict:
+        pushes=(), state: str | None = None, variant: str | None = None, video: bool = True, **_ignored) -> dict:
     from ..report import write_run
     from ..sim.world import LAST_WORLD
 
     variant = variant or "hold"
+    state = state or "estimator"
     if pushes:
         raise InputError("the wedge variants schedule their own pushes (use --variant impedance)")
     if variant not in VARIANTS:
@@ -142,6 +143,7 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
                    angle_deg=VARIANTS[variant]["angle"], internal_force_feedback=VARIANTS[variant]["feedback"],
                    internal_force_gain=FEEDBACK_GAIN if VARIANTS[variant]["feedback"] else 0.0,
                    **wedge_metrics(log, timing, fell, stand.DEFAULTS["support_time"]))
+    metrics["truth_used_by_robot"] = state == "truth"
     config = {"experiment": "wedge", "variant": variant, "seed": seed, "duration": duration, "state": state,
               "world": LAST_WORLD["config"]}
     write_run(out, "wedge", log, metrics, config, LAST_WORLD["xml"], video=video, quiet=quiet)

@@ -72,7 +72,7 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
                                s["contact"])
     sens.joint_rate, sens.joint_noise, sens.joint_velocity_noise = je["rate"], je["noise"], je["velocity_noise"]
     sens.motor_rate, sens.motor_noise = me["rate"], me["noise"]
-    sens.torque_rate, sens.torque_noise, sens.torque_bias = st["rate"], st["noise"], st["bias"]
+    sens.torque_noise, sens.torque_bias = st["noise"], st["bias"]
     sens.imu_rate, sens.gyro_noise, sens.gyro_bias = imu["rate"], imu["gyro_noise"], imu["gyro_bias"]
     sens.gyro_drift, sens.accel_noise, sens.imu_delay = imu["gyro_drift"], imu["accel_noise"], imu["delay"]
     sens.mocap_rate, sens.mocap_delay, sens.mocap_noise = mc["rate"], mc["delay"], mc["noise"]

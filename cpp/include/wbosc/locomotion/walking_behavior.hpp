@@ -51,7 +51,7 @@ struct WalkingOptions {
   double goal_x_end = 0.0;
   // task gains (Table I): dual [com_z, yaw, pitch, roll], single [com_z, pitch, roll, foot x, y, z]
   TaskGains dual_gains, single_gains;
-  Eigen::VectorXd torque_limit_stance, torque_limit_swing;  // per joint (model order)
+  Eigen::VectorXd torque_limit_stance;  // per joint (model order), applied in every phase
   double release_time = 0.3;          // the robot takes its first step after this time
   double dt = 1.0 / 1500.0;
   double foot_radius = 0.01;          // contact sphere radius: foot point height above ground

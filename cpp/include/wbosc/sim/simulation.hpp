@@ -37,7 +37,7 @@ struct Push {
 struct SensorConfig {
   double joint_rate = 3000, joint_noise = 1e-4, joint_velocity_noise = 5e-3;
   double motor_rate = 3000, motor_noise = 1e-4;
-  double torque_rate = 3000, torque_noise = 0.3, torque_bias = 0.0;
+  double torque_noise = 0.3, torque_bias = 0.0;  // spring torque: sampled with the joint encoders
   double imu_rate = 1000, gyro_noise = 0.0052, gyro_bias = 0.00436, gyro_drift = 5e-4, accel_noise = 0.025,
          imu_delay = 0.0;
   double mocap_rate = 480, mocap_delay = 0.005, mocap_noise = 5e-4, occlusion_probability = 0.05,
