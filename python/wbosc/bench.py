@@ -41,14 +41,7 @@ def bench_model(samples: int) -> list[dict]:
     model = info.robot_model()
     q, v = _hume_state(model)
     records = [_record(name, s, "c++") for name, s in sorted(_core.bench_model(model, q, v, samples).items())]
-    py = []
-    for _ in range(max(10, samples // 10)):
-        model.update(q, v)
-    for _ in range(samples):
-        t0 = time.perf_counter_ns()
-        model.update(q, v)
-        py.append((time.perf_counter_ns() - t0) * 1e-3)
-    records.append(_record("model.update.python", py, "python"))
+    records.append(_record("model.update.python", _python_samples(lambda: model.update(q, v), samples), "python"))
     return records
 
 

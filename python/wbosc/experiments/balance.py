@@ -44,20 +44,8 @@ def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397, shift=START_SHIFT):
     """Both feet under the hips, the torso shifted `shift` toward the left (first stance) foot:
     like the paper's robot, released as it takes its first step, not from a symmetric stance."""
     r = info.metadata["foot_sphere_radius"] + 0.002
-    model = info.robot_model()
-    q = model.neutral_configuration()
-    q[1] = shift
-    q[2] = base_height
-    q[7:] = info.metadata["crouched_pose"]
-    targets = {"lfoot": np.array([0.0, foot_y, r]), "rfoot": np.array([0.0, -foot_y, r])}
-    for _ in range(60):  # joints only, base height fixed
-        model.update(q, np.zeros(model.nv))
-        e = np.concatenate([t - model.frame_position(f) for f, t in targets.items()])
-        if np.linalg.norm(e) < 1e-10:
-            break
-        J = np.vstack([model.frame_jacobian(f)[:3, 6:] for f in targets])
-        q[7:] += np.linalg.lstsq(J, e, rcond=None)[0]
-    return q
+    return world_mod.stance_pose(info, [0.0, foot_y, r], [0.0, -foot_y, r], base_xy=(0.0, shift),
+                                 base_height=base_height)
 
 
 def walking_options(info, hume_cfg, params):

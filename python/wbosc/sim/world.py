@@ -87,27 +87,27 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
     return sc
 
 
-def stance_pose(info, left_foot, right_foot, base_xy=(0.0, 0.0)):
+def stance_pose(info, left_foot, right_foot, base_xy=(0.0, 0.0), base_height=None):
     """Pinocchio q with the foot points at the given world positions and the torso upright above
-    base_xy: Gauss-Newton on the leg kinematics (unknowns: base height and the six joints)."""
+    base_xy: Gauss-Newton on the leg kinematics (unknowns: the six joints, and the base height
+    unless `base_height` fixes it)."""
     model = info.robot_model()
     q = model.neutral_configuration()
     q[7:] = info.metadata["crouched_pose"]
-    q[0], q[1], q[2] = base_xy[0], base_xy[1], 0.8
+    q[0], q[1], q[2] = base_xy[0], base_xy[1], 0.8 if base_height is None else base_height
     targets = {"lfoot": np.asarray(left_foot, float), "rfoot": np.asarray(right_foot, float)}
+    cols = slice(6, None) if base_height is not None else np.r_[2, 6:model.nv]
     for _ in range(60):
         model.update(q, np.zeros(model.nv))
-        err, rows = [], []
-        for f, p in targets.items():
-            err.append(p - model.frame_position(f))
-            J = model.frame_jacobian(f)[:3]
-            rows.append(np.hstack([J[:, 2:3], J[:, 6:]]))
-        e = np.concatenate(err)
+        e = np.concatenate([p - model.frame_position(f) for f, p in targets.items()])
         if np.linalg.norm(e) < 1e-10:
             break
-        dx = np.linalg.lstsq(np.vstack(rows), e, rcond=None)[0]
-        q[2] += dx[0]
-        q[7:] += dx[1:]
+        J = np.vstack([model.frame_jacobian(f)[:3, cols] for f in targets])
+        dx = np.linalg.lstsq(J, e, rcond=None)[0]
+        if base_height is None:
+            q[2] += dx[0]
+            dx = dx[1:]
+        q[7:] += dx
     lo, hi = model.joint_lower_limits, model.joint_upper_limits
     if np.linalg.norm(e) > 1e-6 or np.any(q[7:] < lo) or np.any(q[7:] > hi):
         raise InputError("the requested foot placement is not reachable within the joint limits")
