@@ -347,3 +347,42 @@ def test_task_jdot_qdot_matches_finite_differences(model, hume_info, rng):
         plus, minus = jv(pin.integrate(pm, q, v * h), v), jv(pin.integrate(pm, q, -v * h), v)
         for n in ctl.task_names:
             assert np.allclose(ref[n], (plus[n] - minus[n]) / (2 * h), atol=1e-5), n
+
+
+def test_phi_pinv_uses_the_internal_force_null_space_and_matches_numpy(model, hume_info, rng):
+    """Φ⁺ in dual support: one Cholesky with the known null space (the internal forces' torques),
+    equal to the eigen-decomposition's thresholded pseudo-inverse; single support: plain Cholesky."""
+    for feet, method, rank in ((DUAL, "known_null_space", 5), (["lfoot"], "cholesky", 6)):
+        ctl = make_controller(model, feet, PAPER_DUAL_TASKS())
+        for _ in range(20):
+            q, v = standing_state(model, hume_info, rng)
+            model.update(q, v)
+            assert ctl.compute(model) == _core.Status.OK
+            d = ctl.inspect(model)
+            assert d["Phi_pinv_method"] == method and d["Phi_rank"] == rank
+            phi = d["Phi"]
+            ref = np.linalg.pinv(phi, rcond=1e-8, hermitian=True)
+            assert np.abs(d["Phi_pinv"] - ref).max() < 1e-9 * np.abs(ref).max()
+
+
+def test_pseudo_inverse_with_a_wrong_null_space_hint_falls_back(rng):
+    a = rng.normal(size=(6, 5))
+    m = a @ a.T  # rank 5
+    null = np.linalg.svd(a.T)[2][-1]  # the true null vector
+    ref = np.linalg.pinv(m, rcond=1e-8, hermitian=True)
+    p, rank, method = _core.symmetric_pseudo_inverse(m, null[:, None] * 3.0)
+    assert (rank, method) == (5, "known_null_space") and np.allclose(p, ref, atol=1e-9)
+    # a wrong hint (not in the null space) must not change the answer
+    p, rank, method = _core.symmetric_pseudo_inverse(m, rng.normal(size=(6, 1)))
+    assert (rank, method) == (5, "eigen") and np.allclose(p, ref, atol=1e-9)
+    # a hint that misses part of the null space (rank 4 matrix, one vector given)
+    b = a[:, :4]
+    m4 = b @ b.T
+    nulls = np.linalg.svd(b.T)[2][-2:]
+    p, rank, method = _core.symmetric_pseudo_inverse(m4, nulls[:1].T)
+    assert (rank, method) == (4, "eigen")
+    assert np.allclose(p, np.linalg.pinv(m4, rcond=1e-8, hermitian=True), atol=1e-9)
+    # dependent hint columns are fine
+    p, rank, method = _core.symmetric_pseudo_inverse(m4, np.hstack([nulls.T, nulls.T @ [[1.0], [2.0]]]))
+    assert (rank, method) == (4, "known_null_space")
+    assert np.allclose(p, np.linalg.pinv(m4, rcond=1e-8, hermitian=True), atol=1e-9)

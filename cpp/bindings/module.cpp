@@ -125,6 +125,17 @@ std::map<std::string, std::vector<double>> benchTick(wbosc::RobotModel& m, wbosc
   return out;
 }
 
+const char* methodToString(wbosc::SymmetricPseudoInverse::Method m) {
+  using M = wbosc::SymmetricPseudoInverse::Method;
+  switch (m) {
+    case M::kNone: return "none";
+    case M::kCholesky: return "cholesky";
+    case M::kKnownNullSpace: return "known_null_space";
+    case M::kEigen: return "eigen";
+  }
+  return "?";
+}
+
 }  // namespace
 
 void bindSim(nb::module_& mod);  // sim_bindings.cpp
@@ -142,6 +153,16 @@ NB_MODULE(_core, mod) {
       .value("FACTORIZATION_FAILED", wbosc::Status::kFactorizationFailed)
       .value("INFEASIBLE", wbosc::Status::kInfeasible);
   mod.def("status_message", &wbosc::statusMessage);
+  mod.def(
+      "symmetric_pseudo_inverse",
+      [](const Eigen::MatrixXd& m, std::optional<Eigen::MatrixXd> null_basis, double tol) {
+        if (m.rows() != m.cols()) throw nb::value_error("symmetric_pseudo_inverse: the matrix must be square");
+        wbosc::SymmetricPseudoInverse p(m.rows());
+        const int rank = null_basis ? p.compute(m, *null_basis, tol) : p.compute(m, tol);
+        return nb::make_tuple(Eigen::MatrixXd(p.pinv()), rank, methodToString(p.method()));
+      },
+      "matrix"_a, "null_basis"_a = nb::none(), "tolerance"_a = 1e-8,
+      "The controller's thresholded pseudo-inverse of a symmetric PSD matrix: (pinv, rank, method).");
 
   using wbosc::RobotModel;
   nb::class_<RobotModel>(mod, "RobotModel",
@@ -353,6 +374,7 @@ NB_MODULE(_core, mod) {
             d["Phi"] = Eigen::MatrixXd(cs.actuatedInverseInertia());
             d["Phi_pinv"] = Eigen::MatrixXd(cs.actuatedInverseInertiaPinv());
             d["Phi_rank"] = cs.actuatedRank();
+            d["Phi_pinv_method"] = methodToString(cs.actuatedPinvMethod());
             d["L_star"] = Eigen::MatrixXd(cs.actuationNullProjector());
             d["W_int"] = Eigen::MatrixXd(c.internalForceMatrix());
             d["Jbar_int"] = Eigen::MatrixXd(c.internalForceJacobianBar());

@@ -30,6 +30,9 @@ ContactSet::ContactSet(const RobotModel& model, std::vector<ContactSpec> contact
   tmp_nv_ = Eigen::VectorXd::Zero(nv_);
   lambda_s_.resize(r);
   phi_pinv_.resize(na_);
+  const int n_int = numContacts() >= 2 ? numInternalForces(numContacts()) : 0;
+  W_ = Eigen::MatrixXd::Zero(n_int, r);
+  null_hint_ = Eigen::MatrixXd::Zero(na_, n_int);
   positions_.assign(specs_.size(), Eigen::Vector3d::Zero());
 }
 
@@ -50,7 +53,17 @@ Status ContactSet::update(const RobotModel& model) noexcept {
   psi_ = Ainv;
   psi_.noalias() -= Jbar_ * AinvJsT_.transpose();
   phi_ = psi_.bottomRightCorner(na_, na_);
-  if (phi_pinv_.compute(phi_, kActuatedTolerance) < 0) return Status::kFactorizationFailed;
+  // Φ's null space is known: torques Uᵀv = Jsᵀ f balanced by internal contact forces f = Wᵀ t
+  // (Ψ Jsᵀ = 0), so v = (Js U)ᵀ Wᵀ t. The hinted pseudo-inverse checks and falls back itself.
+  int rank;
+  if (W_.rows() > 0) {
+    internalForceMatrix(W_);
+    null_hint_.noalias() = Js_.rightCols(na_).transpose() * W_.transpose();
+    rank = phi_pinv_.compute(phi_, null_hint_, kActuatedTolerance);
+  } else {
+    rank = phi_pinv_.compute(phi_, kActuatedTolerance);
+  }
+  if (rank < 0) return Status::kFactorizationFailed;
   Lstar_.setIdentity();
   Lstar_.noalias() -= phi_ * phi_pinv_.pinv();
   bg_ = model.coriolis() + model.gravity();

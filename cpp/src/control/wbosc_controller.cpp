@@ -174,7 +174,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
 }
 
 void WboscController::computeInternalForces(const RobotModel& model) noexcept {
-  contacts_.internalForceMatrix(W_);
+  W_ = contacts_.internalForces();
   const Eigen::MatrixXd& Jbar = contacts_.supportJacobianBar();
   const Eigen::MatrixXd& Lstar = contacts_.actuationNullProjector();
   // X = J̄*_{i|l} = L* U J̄s Wᵀ  (na x n_int)

@@ -60,6 +60,7 @@ class ContactSet {
   const Eigen::MatrixXd& actuationNullProjector() const { return Lstar_; }  // L*
   int supportRank() const { return lambda_s_.rank(); }
   int actuatedRank() const { return phi_pinv_.rank(); }
+  SymmetricPseudoInverse::Method actuatedPinvMethod() const { return phi_pinv_.method(); }
   // c = J̄s J̇s q̇ + Ψ (b + g): with it, q̈ = Ψ Uᵀ τ − c (constrained forward dynamics).
   const Eigen::VectorXd& driftAcceleration() const { return drift_; }
   const Eigen::VectorXd& biasForces() const { return bg_; }  // b + g of the last update
@@ -75,6 +76,8 @@ class ContactSet {
   // k(k−1)/2 rows, positive values push the contacts apart. For two contacts this is S_t R_t Δ_t
   // exactly. Writes into w (k(k−1)/2 x 3k). Real-time safe.
   void internalForceMatrix(Eigen::Ref<Eigen::MatrixXd> w) const noexcept;
+  // W_int of the last update() (k(k−1)/2 x 3k; empty for fewer than two contacts).
+  const Eigen::MatrixXd& internalForces() const { return W_; }
 
   // Inspection (allocates): Ns (eq. 34) and ŪNs (eq. 33).
   Eigen::MatrixXd nullSpaceProjector() const;
@@ -84,7 +87,7 @@ class ContactSet {
   std::vector<ContactSpec> specs_;
   std::vector<int> frame_index_;
   int nv_ = 0, na_ = 0;
-  Eigen::MatrixXd Js_, AinvJsT_, JsAinvJsT_, Jbar_, psi_, phi_, Lstar_;
+  Eigen::MatrixXd Js_, AinvJsT_, JsAinvJsT_, Jbar_, psi_, phi_, Lstar_, W_, null_hint_;
   Eigen::VectorXd Jsdqd_, drift_, bg_, tmp_rows_, tmp_nv_;
   SymmetricPseudoInverse lambda_s_, phi_pinv_;
   std::vector<Eigen::Vector3d> positions_;

@@ -20,6 +20,9 @@ namespace wbosc {
 
 class SymmetricPseudoInverse {
  public:
+  // How the last compute() got its answer (for inspection and tests).
+  enum class Method { kNone, kCholesky, kKnownNullSpace, kEigen };
+
   // Eigen's solver allocates Householder workspaces for fully dynamic matrices; with a
   // compile-time bound on the size they live on the stack. 24 covers 8 point contacts or
   // 24 actuated joints.
@@ -39,6 +42,7 @@ class SymmetricPseudoInverse {
     pinv_ = Eigen::MatrixXd::Zero(n, n);
     scaled_ = BoundedMatrix::Zero(n, n);
     inverse_values_ = BoundedVector::Zero(n);
+    basis_ = BoundedMatrix::Zero(n, n);
     rank_ = 0;
   }
 
@@ -47,6 +51,7 @@ class SymmetricPseudoInverse {
   int compute(const Eigen::Ref<const Eigen::MatrixXd>& m, double relative_tolerance,
               double absolute_floor = 1e-300) noexcept {
     const Eigen::Index n = m.rows();
+    method_ = Method::kNone;
     if (n == 0) { rank_ = 0; return 0; }
     if (!m.allFinite()) { pinv_.setZero(); rank_ = -1; return -1; }
     work_ = m;
@@ -62,11 +67,13 @@ class SymmetricPseudoInverse {
       if (trace_inverse > 0.0 && std::isfinite(trace_inverse) &&
           1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)) {
         rank_ = static_cast<int>(n);
+        method_ = Method::kCholesky;
         return rank_;
       }
     }
+    method_ = Method::kEigen;
     solver_.compute(work_, Eigen::ComputeEigenvectors);
-    if (solver_.info() != Eigen::Success) { pinv_.setZero(); rank_ = -1; return -1; }
+    if (solver_.info() != Eigen::Success) { pinv_.setZero(); rank_ = -1; method_ = Method::kNone; return -1; }
     const auto& values = solver_.eigenvalues();  // ascending
     const double threshold = relative_tolerance * std::max(values[n - 1], absolute_floor);
     rank_ = 0;
@@ -80,16 +87,65 @@ class SymmetricPseudoInverse {
     return rank_;
   }
 
+  // The same pseudo-inverse when the null space of m is known: the columns of `null_basis` (n x p,
+  // any scaling, possibly dependent) span it. With Q an orthonormal basis of those columns and
+  // s = tr(m)/n, m + s Q Qᵀ is invertible exactly when null(m) = span(Q), and then
+  //   m⁺ = (m + s Q Qᵀ)⁻¹ − Q Qᵀ / s,
+  // one Cholesky instead of an eigen-decomposition (Φ in multi-contact support, whose null space
+  // is the internal forces' torques). Used only when it proves itself: m Q ≈ 0 and the Cholesky
+  // shows every other eigenvalue above the threshold (the test of compute()); otherwise this
+  // falls back to compute(), so the result never depends on the hint being right.
+  int compute(const Eigen::Ref<const Eigen::MatrixXd>& m, const Eigen::Ref<const Eigen::MatrixXd>& null_basis,
+              double relative_tolerance, double absolute_floor = 1e-300) noexcept {
+    const Eigen::Index n = m.rows();
+    if (n == 0 || null_basis.cols() == 0 || null_basis.rows() != n || null_basis.cols() > n || !m.allFinite() ||
+        !null_basis.allFinite())
+      return compute(m, relative_tolerance, absolute_floor);
+    // Modified Gram-Schmidt, dropping columns that add less than 1e-6 of their norm.
+    Eigen::Index q = 0;
+    for (Eigen::Index c = 0; c < null_basis.cols(); ++c) {
+      const double norm0 = null_basis.col(c).norm();
+      if (!(norm0 > 0.0)) continue;
+      basis_.col(q) = null_basis.col(c);
+      for (Eigen::Index j = 0; j < q; ++j) basis_.col(q) -= basis_.col(j).dot(basis_.col(q)) * basis_.col(j);
+      const double norm = basis_.col(q).norm();
+      if (norm > 1e-6 * norm0) { basis_.col(q) /= norm; ++q; }
+    }
+    const double trace = m.trace();
+    if (q == 0 || !(trace > 0.0)) return compute(m, relative_tolerance, absolute_floor);
+    const auto Q = basis_.leftCols(q);
+    // The hint must be right: |m Q| at rounding level of m.
+    scaled_.leftCols(q).noalias() = m * Q;
+    if (scaled_.leftCols(q).norm() > relative_tolerance * trace) return compute(m, relative_tolerance, absolute_floor);
+    const double s = trace / static_cast<double>(n);
+    work_ = m;
+    work_.noalias() += s * Q * Q.transpose();
+    llt_.compute(work_);
+    if (llt_.info() != Eigen::Success) return compute(m, relative_tolerance, absolute_floor);
+    pinv_.setIdentity();
+    llt_.solveInPlace(pinv_);
+    const double trace_inverse = pinv_.trace();
+    if (!(trace_inverse > 0.0) || !std::isfinite(trace_inverse) ||
+        !(1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)))
+      return compute(m, relative_tolerance, absolute_floor);
+    pinv_.noalias() -= (1.0 / s) * Q * Q.transpose();
+    rank_ = static_cast<int>(n - q);
+    method_ = Method::kKnownNullSpace;
+    return rank_;
+  }
+
   const Eigen::MatrixXd& pinv() const { return pinv_; }
   int rank() const { return rank_; }
+  Method method() const { return method_; }
 
  private:
   Eigen::SelfAdjointEigenSolver<BoundedMatrix> solver_;
   Eigen::LLT<BoundedMatrix> llt_;
-  BoundedMatrix work_, scaled_;
+  BoundedMatrix work_, scaled_, basis_;
   Eigen::MatrixXd pinv_;
   BoundedVector inverse_values_;
   int rank_ = 0;
+  Method method_ = Method::kNone;
 };
 
 }  // namespace wbosc
