@@ -43,14 +43,23 @@ test-python: install chromium
 
 # The C++ tests build against the *installed* package through find_package(wbosc).
 test-cpp: install
-	$(BIN)/cmake -S cpp/tests -B build/cpp-tests -G Ninja -DCMAKE_BUILD_TYPE=Release \
+	$(BIN)/cmake -S cpp/tests -B build/cpp-tests -G Ninja -DCMAKE_BUILD_TYPE=Release -Wno-author -Wno-deprecated \
 		-DCMAKE_PREFIX_PATH="$$($(PY) -c 'import wbosc; print(wbosc.cmake_prefix())')"
 	$(BIN)/cmake --build build/cpp-tests
 	$(BIN)/ctest --test-dir build/cpp-tests --output-on-failure
 
+# The TSID comparison (benchmark only): eiquadprog from the `bench` extra, TSID's C++ library from
+# its wheel (cpp/bench/fetch_libtsid.py), a small C++ program timing it on the same model and state.
+TSID_PREFIX := $(CURDIR)/build/tsid/prefix
 bench: install
+	$(PIP) install -q $$($(PY) -c "import tomllib; print(*tomllib.load(open('pyproject.toml', 'rb'))['project']['optional-dependencies']['bench'])")
+	$(PY) cpp/bench/fetch_libtsid.py $(TSID_PREFIX)
+	CMEEL=$$($(PY) -c 'import cmeel, os; print(os.path.join(os.path.dirname(os.path.dirname(cmeel.__file__)), "cmeel.prefix"))'); \
+	$(BIN)/cmake -S cpp/bench -B build/tsid-bench -G Ninja -DCMAKE_BUILD_TYPE=Release -Wno-author -Wno-deprecated \
+		-DCMAKE_PREFIX_PATH="$(TSID_PREFIX);$$CMEEL" >/dev/null
+	$(BIN)/cmake --build build/tsid-bench
 	mkdir -p runs/bench
-	$(BIN)/wbosc bench --json runs/bench/bench.json
+	$(BIN)/wbosc bench --json runs/bench/bench.json --tsid build/tsid-bench/tsid_bench
 
 clean:
 	rm -rf build runs $(VENV)

@@ -34,3 +34,9 @@ def test_bench_json(tmp_path):
             continue
         assert set(rec) >= {"name", "median_us", "p95_us", "max_us", "build_type"}
         assert 0 < rec["median_us"] <= rec["p95_us"] <= rec["max_us"]
+
+
+def test_bench_rejects_a_missing_tsid_program(tmp_path):
+    r = run_cli("bench", "--samples", "50", "--tsid", str(tmp_path / "nope"), "--json", str(tmp_path / "b.json"))
+    assert r.returncode == 2 and "--tsid" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "b.json").exists()

@@ -136,8 +136,36 @@ def bench_planner(samples: int) -> list[dict]:
     return out
 
 
-def run(samples: int = 5000, loop_duration: float = 5.0) -> list[dict]:
-    return (bench_model(samples) + bench_ticks(samples) + bench_estimator(samples) + bench_planner(min(samples, 2000))
+def bench_tsid(program: str, samples: int) -> list[dict]:
+    """TSID (C++, eiquadprog-fast) on the same URDF, state and task sets as bench_ticks, run by the
+    separate program of cpp/bench (TSID is a benchmark-only dependency with its own Pinocchio)."""
+    import subprocess
+
+    info = hume()
+    q, v = _hume_state(info.robot_model())
+    args = [program, str(info.urdf), str(samples)] + [repr(float(x)) for x in np.concatenate([q, v])]
+    res = subprocess.run(args, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"the TSID benchmark failed (exit {res.returncode}): {res.stderr.strip()[-300:]}")
+    data = json.loads(res.stdout)
+    out = []
+    for name in ("dual", "single"):
+        rec = _record(f"tsid.tick.{name}", data[name], "c++")
+        rec.update(solver="eiquadprog-fast", solved=bool(data[f"{name}_solved"]), library="libtsid 1.10.0")
+        out.append(rec)
+    return out
+
+
+def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None) -> list[dict]:
+    ticks = bench_ticks(samples)
+    if tsid:
+        ticks += bench_tsid(tsid, samples)
+        by = {r["name"]: r for r in ticks}
+        for name in ("dual", "single"):
+            by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
+    by = {r["name"]: r for r in ticks}
+    by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
+    return (bench_model(samples) + ticks + bench_estimator(samples) + bench_planner(min(samples, 2000))
             + bench_loop(loop_duration))
 
 
@@ -148,8 +176,11 @@ def format_table(records: list[dict]) -> str:
             extra = "".join(f"  {k}={v:.3f}" for k, v in r.items() if k.startswith(("share", "ratio")))
             lines.append(f"{r['name']:34s} real-time factor {r['real_time_factor']:7.1f}  {r['build_type']}{extra}")
             continue
+        extra = "".join(f"  {k}={r[k]:.2f}" for k in ("ratio_to_floor", "speedup_vs_tsid") if k in r)
+        if r.get("solved") is False:
+            extra += "  (QP not solved!)"
         lines.append(f"{r['name']:34s} {r['median_us']:10.3f} {r['p95_us']:10.3f} {r['max_us']:10.1f}  "
-                     f"{r['build_type']:8s} {r['source']}")
+                     f"{r['build_type']:8s} {r['source']}{extra}")
     return "\n".join(lines)
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import json
 import pathlib
 import sys
@@ -114,7 +115,9 @@ def _cmd_bench(args) -> int:
         raise InputError(f"--samples must be at least 10, got {args.samples}")
     if not args.loop_duration > 0:
         raise InputError(f"--loop-duration must be positive, got {args.loop_duration}")
-    records = bench.run(samples=args.samples, loop_duration=args.loop_duration)
+    if args.tsid is not None and not os.access(args.tsid, os.X_OK):
+        raise InputError(f"--tsid: '{args.tsid}' is not an executable (build it with `make bench`)")
+    records = bench.run(samples=args.samples, loop_duration=args.loop_duration, tsid=args.tsid)
     print(bench.format_table(records))
     if args.json:
         bench.write_json(records, args.json)
@@ -187,10 +190,13 @@ def build_parser() -> argparse.ArgumentParser:
     pc.add_argument("--variant", default=None)
     pc.set_defaults(func=_cmd_config)
 
-    pb = sub.add_parser("bench", help="benchmark the model update and (later) the controller tick")
+    pb = sub.add_parser("bench", help="benchmark the model update, the controller tick, estimator, planner and loop")
     pb.add_argument("--json", default=None, help="also write the records to this JSON file")
     pb.add_argument("--samples", type=int, default=5000)
     pb.add_argument("--loop-duration", type=float, default=5.0, help="simulated seconds per closed-loop run")
+    pb.add_argument("--tsid", default=None, metavar="PROGRAM",
+                    help="the TSID benchmark program (build/tsid-bench/tsid_bench, built by `make bench`): "
+                         "adds tsid.tick.dual/single on the same model and state")
     pb.set_defaults(func=_cmd_bench)
     return p
 
