@@ -52,7 +52,9 @@ target_include_directories(wbosc PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:${WBOSC_PKG_DIR}/include>)
 target_link_libraries(wbosc PUBLIC Eigen3::Eigen PRIVATE pinocchio::pinocchio_default pinocchio::pinocchio_parsers)
-target_compile_options(wbosc PRIVATE -Wall -Wextra)
+# -fno-semantic-interposition: calls between the library's own functions may be inlined (they
+# would otherwise go through the PLT in case another library interposes them; nothing does).
+target_compile_options(wbosc PRIVATE -Wall -Wextra -fno-semantic-interposition)
 target_compile_definitions(wbosc PUBLIC WBOSC_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 # Installed inside the Python package: <site-packages>/wbosc/lib; Pinocchio is <site-packages>/cmeel.prefix/lib.
 set_target_properties(wbosc PROPERTIES INSTALL_RPATH "$ORIGIN;$ORIGIN/../../cmeel.prefix/lib" BUILD_RPATH "${WBOSC_CMEEL_PREFIX}/lib")
@@ -85,7 +87,7 @@ set_target_properties(wbosc_mujoco PROPERTIES IMPORTED_LOCATION "${WBOSC_MUJOCO_
   INTERFACE_INCLUDE_DIRECTORIES "${WBOSC_MUJOCO_DIR}/include")
 add_library(wbosc_sim SHARED cpp/sim/simulation.cpp)
 target_link_libraries(wbosc_sim PUBLIC wbosc PRIVATE wbosc_mujoco)
-target_compile_options(wbosc_sim PRIVATE -Wall -Wextra)
+target_compile_options(wbosc_sim PRIVATE -Wall -Wextra -fno-semantic-interposition)
 set_target_properties(wbosc_sim PROPERTIES INSTALL_RPATH "$ORIGIN;$ORIGIN/../../cmeel.prefix/lib;$ORIGIN/../../mujoco"
   BUILD_RPATH "${WBOSC_CMEEL_PREFIX}/lib;${WBOSC_MUJOCO_DIR}")
 install(TARGETS wbosc_sim LIBRARY DESTINATION ${WBOSC_PKG_DIR}/lib)

@@ -83,25 +83,25 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
     const double z0 = std::max(pip_->surface().height(sw.x, sw.y) - z_next, 0.05);
     const double w = std::sqrt(g / z0);
     Eigen::Vector2d foot(sw.x + sw.dx / (w * std::tanh(w * p.t_prime_x)), sw.y + sw.dy / (w * std::tanh(w * p.t_prime_y)));
-    // Newton with a numerical 2x2 Jacobian (x and y couple through z on curved surfaces); the
-    // Jacobian is evaluated once, at the linear-pendulum guess, and reused (the map is monotonic
-    // and nearly linear: a few chord iterations converge)
+    // Newton with a 2x2 Jacobian (x and y couple through z on curved surfaces): the linear
+    // pendulum's, ∂ẋ(t′)/∂x_p = −ω sinh(ω t′) per axis at the local height, to start, improved by
+    // Broyden's rank-one update after every step (the map is monotonic and nearly linear; on flat
+    // ground the first step is exact). No extra integrations for derivatives.
     Eigen::Vector2d r = reversalVelocity(sw, foot, z_next, p);
     Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
+    J(0, 0) = -w * std::sinh(w * p.t_prime_x);
+    J(1, 1) = -w * std::sinh(w * p.t_prime_y);
     for (int it = 0; it < p.max_iterations; ++it) {
       out.iterations = it + 1;
       if (r.cwiseAbs().maxCoeff() < p.tolerance) { out.converged = true; break; }
-      if (it < 1) {
-        for (int k = 0; k < 2; ++k) {
-          Eigen::Vector2d f2 = foot;
-          f2[k] += p.derivative_step;
-          J.col(k) = (reversalVelocity(sw, f2, z_next, p) - r) / p.derivative_step;
-        }
-      }
       const double det = J.determinant();
       if (!(std::abs(det) > 1e-18)) break;
-      foot -= J.inverse() * r;
-      r = reversalVelocity(sw, foot, z_next, p);
+      const Eigen::Vector2d step = -(J.inverse() * r);
+      foot += step;
+      const Eigen::Vector2d r_new = reversalVelocity(sw, foot, z_next, p);
+      const double ss = step.squaredNorm();
+      if (ss > 0.0) J += (r_new - r - J * step) * step.transpose() / ss;
+      r = r_new;
     }
     if (!out.converged && r.allFinite() && r.cwiseAbs().maxCoeff() < p.tolerance) out.converged = true;
     if (!out.converged || !foot.allFinite()) {  // fall back to the linear-pendulum step

@@ -111,8 +111,9 @@ struct PlannerParams {
   double min_switch_velocity = 0.0;            // hybrid rule: extend the swing if |v_next| below (m/s)
   double max_extension = 0.1, extension_step = 0.01;  // s
   int max_iterations = 20;
-  double tolerance = 1e-7;                     // m/s (a footstep error below 1e-7 m)
-  double derivative_step = 1e-4;               // m
+  // m/s: |ẋ(t′)| below it; about 5e-7 m of footstep, 300x below the RK4 discretisation error on
+  // the curved surface (~1.5e-4 m at 4 ms against 1 ms), so tighter buys nothing
+  double tolerance = 1e-6;
   bool want_path = false;                      // also sample the predicted CoM path (for plots)
 };
 
