@@ -15,7 +15,7 @@ def step_response(joint, gains_kind="stance", friction=0.0, tau_ref=2.0, duratio
     tc = cfg["torque_control"]
     ff = tc["feedforward"]
     stance = _core.JointTorqueGains(tc["stance_kp"][j], tc["stance_ki"][j], tc["kd_motor"][j], tc["integral_limit"], ff)
-    swing = _core.JointTorqueGains(tc["swing_kp"][j], tc["swing_ki"][j], tc["kd_motor"][j], tc["integral_limit"], ff)
+    swing = _core.JointTorqueGains(tc["swing_kp"][j], tc["swing_ki"][j], tc["swing_kd_motor"][j], tc["integral_limit"], ff)
     ctl = _core.JointTorqueController()
     ctl.set_gains(stance, swing)
     qa, da, qr, dr, act, k = joint_ids(m, joint)
@@ -27,7 +27,8 @@ def step_response(joint, gains_kind="stance", friction=0.0, tau_ref=2.0, duratio
         mujoco.mj_step(m, d)
         out.append(k * (d.qpos[qr] - d.qpos[qa]))
     params = dict(k=k, J=cfg["sea"]["rotor_inertia"][j], b=cfg["sea"]["rotor_damping"][j],
-                  kp=(stance if gains_kind == "stance" else swing).kp, kd=tc["kd_motor"][j], ff=ff)
+                  kp=(stance if gains_kind == "stance" else swing).kp,
+                  kd=(stance if gains_kind == "stance" else swing).kd_motor, ff=ff)
     return np.arange(1, len(out) + 1) * dt, np.array(out), params
 
 
@@ -45,15 +46,31 @@ def static_gain(p):
     return (p["ff"] + p["kp"]) / (1 + p["kp"])  # τ_s/τ_ref at rest without friction or integral
 
 
-@pytest.mark.parametrize("joint", ["l_abduction", "l_knee", "r_knee"])
-def test_locked_output_step_matches_linear_model(joint):
-    t, y, p = step_response(joint)
+@pytest.mark.parametrize("joint, kind", [("l_abduction", "stance"), ("l_knee", "stance"), ("r_knee", "stance"),
+                                         ("r_knee", "swing"), ("r_hip", "swing")])
+def test_locked_output_step_matches_linear_model(joint, kind):
+    t, y, p = step_response(joint, kind, duration=0.25 if kind == "stance" else 0.04)
     wn, zeta = identify(t, y, 2.0 * static_gain(p))
     wn_model = _core.JointTorqueController.natural_frequency(p["k"], p["J"], p["kp"])
     zeta_model = _core.JointTorqueController.damping_ratio(p["k"], p["J"], p["kp"], p["kd"], p["b"])
     assert abs(wn / wn_model - 1) < 0.10, (wn, wn_model)
     assert abs(zeta / zeta_model - 1) < 0.10, (zeta, zeta_model)
-    assert abs(y[-1] - 2.0 * static_gain(p)) < 0.01  # the static error of the P loop, nothing else
+    if kind == "stance":
+        assert abs(y[-1] - 2.0 * static_gain(p)) < 0.01  # the static error of the P loop, nothing else
+    # the motor damping is scheduled with the gains: the design rule ζ = 0.7 holds in both
+    assert abs(zeta_model - 0.7) < 0.02
+
+
+def test_motor_damping_gives_the_design_damping_ratio_for_every_joint_and_schedule():
+    from wbosc import config
+
+    cfg = config.load("world")
+    tc, sea = cfg["torque_control"], cfg["sea"]
+    for j in range(6):
+        for kp, kd in ((tc["stance_kp"][j], tc["kd_motor"][j]), (tc["swing_kp"][j], tc["swing_kd_motor"][j])):
+            z = _core.JointTorqueController.damping_ratio(sea["spring_stiffness"][j], sea["rotor_inertia"][j], kp, kd,
+                                                          sea["rotor_damping"][j])
+            assert abs(z - 0.7) < 0.02, (j, kp, kd, z)
 
 
 def linear_model_response(t_end, p, ki, tau_ref=2.0, substeps=40, dt=1 / 3000):

@@ -116,6 +116,8 @@ def test_same_seed_same_log_different_seed_differs():
     ({"sensors": {"mocap": {"delay": -0.01}}}, "sensors.mocap.delay"),
     ({"sensors": {"mocap": {"rate": 0.0}}}, "sensors.mocap.rate"),
     ({"nonsense": 1}, "unknown config key 'nonsense'"),
+    ({"model_error": {"mass_scale": 0.0}}, "model_error.mass_scale"),
+    ({"model_error": {"torso_com_offset": [0.0, 0.5, 0.0]}}, "model_error.torso_com_offset"),
 ])
 def test_bad_world_configuration_is_rejected_before_running(override, words):
     with pytest.raises(InputError, match=words.replace("[", r"\[").replace(".", r"\.")):
@@ -131,3 +133,26 @@ def test_cli_bad_world_exits_2_and_leaves_no_folder(tmp_path):
                         "--out", str(out)], capture_output=True, text=True)
     assert r.returncode == 2 and "sea.rotor_inertia" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_model_error_changes_the_world_robot_only():
+    """[model_error] scales the world's link masses and moves the torso's centre of mass; the
+    controller's model (hume.urdf) is untouched."""
+    import mujoco
+
+    info = hume()
+    q0 = stand.start_pose(info, stand.DEFAULTS)
+    base = W.default_world_config()
+    err = C.merge(base, {"model_error": {"mass_scale": 1.05, "torso_mass_scale": 1.1,
+                                         "torso_com_offset": [0.01, -0.005, 0.0]}})
+    m0 = mujoco.MjModel.from_xml_string(W.world_xml_for(base, info, q0))
+    m1 = mujoco.MjModel.from_xml_string(W.world_xml_for(err, info, q0))
+    torso = m0.body("torso").id
+    legs = [b for b in range(m0.nbody) if b != torso and not m0.body(b).name.startswith(("rotor_", "world"))
+            and m0.body_mass[b] > 1e-3]
+    assert legs and np.allclose(m1.body_mass[legs], 1.05 * m0.body_mass[legs])
+    assert np.allclose(m1.body_inertia[legs], 1.05 * m0.body_inertia[legs])
+    assert m1.body_mass[torso] == pytest.approx(1.05 * 1.1 * m0.body_mass[torso])
+    assert np.allclose(m1.body_ipos[torso] - m0.body_ipos[torso], [0.01, -0.005, 0.0])
+    assert info.robot_model().total_mass == pytest.approx(float(m0.body_mass[1:].sum() - m0.body_mass[
+        [b for b in range(m0.nbody) if m0.body(b).name.startswith("rotor_")]].sum()), rel=1e-6)

@@ -242,8 +242,8 @@ void bindSim(nb::module_& mod) {
   wo.def(nb::init<>());
 #define F(name) wo.def_rw(#name, &WalkingOptions::name);
   F(urdf) F(armature) F(led_pattern) F(estimator_lambda) F(use_truth_state) F(transition) F(lifting) F(landing)
-  F(dual_support) F(lift_height) F(touchdown_speed) F(max_late) F(plan_fraction) F(planner_rate_lead) F(planner) F(com_height) F(surface)
-  F(surface_rise) F(surface_x0) F(surface_x1) F(surface_x2) F(surface_x3) F(goal_speed) F(goal_x_end) F(dual_gains)
+  F(dual_support) F(lift_height) F(touchdown_speed) F(max_late) F(plan_fraction) F(planner_rate_lead) F(estimator_settle_time) F(planner) F(com_height) F(surface)
+  F(surface_rise) F(surface_x0) F(surface_x1) F(surface_x2) F(surface_x3) F(goal_speed) F(goal_x_end) F(true_ground) F(swing_quintic) F(edge_lift) F(edge_keepout) F(dual_gains)
   F(single_gains) F(torque_limit_stance) F(release_time) F(dt) F(foot_radius) F(first_swing_left)
 #undef F
   nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")

@@ -41,6 +41,18 @@ double cubic(double p0, double p1, double v1, double T, double t, double& vel, d
   return p0 + c * t * t + d * t * t * t;
 }
 
+// Fifth-order polynomial with p(0) = p0, p'(0) = p''(0) = 0, p(T) = p1, p'(T) = v1, p''(T) = 0:
+// the commanded acceleration, and so the joint torque reference, has no step at either end.
+double quintic(double p0, double p1, double v1, double T, double t, double& vel, double& acc) {
+  if (t <= 0.0) { vel = 0.0; acc = 0.0; return p0; }
+  if (t >= T) { vel = v1; acc = 0.0; return p1 + v1 * (t - T); }
+  const double D = p1 - p0, V = v1 * T, s = t / T;
+  const double b3 = 10 * D - 4 * V, b4 = -15 * D + 7 * V, b5 = 6 * D - 3 * V;
+  vel = (3 * b3 * s * s + 4 * b4 * s * s * s + 5 * b5 * s * s * s * s) / T;
+  acc = (6 * b3 * s + 12 * b4 * s * s + 20 * b5 * s * s * s) / (T * T);
+  return p0 + b3 * s * s * s + b4 * s * s * s * s + b5 * s * s * s * s * s;
+}
+
 }  // namespace
 
 const char* WalkingBehavior::telemetryName(int i) { return kNames[i]; }
@@ -108,6 +120,12 @@ double WalkingBehavior::groundHeight(double x, double y) const noexcept {
   return surface_->height(x, y) - com_height_;
 }
 
+double WalkingBehavior::terrainHeight(double x, double y) const noexcept {
+  if (opt_.surface != 1) return groundHeight(x, y);
+  const double e1 = 0.5 * (opt_.surface_x0 + opt_.surface_x1), e2 = 0.5 * (opt_.surface_x2 + opt_.surface_x3);
+  return x >= e1 && x <= e2 ? opt_.surface_rise : 0.0;
+}
+
 void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
   phase_ = phase;
   phase_start_ = time;
@@ -138,6 +156,8 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
     }
     case WalkPhase::kLandTransition: {
       touchdown_point_ = model_->framePosition(swingFootFrame());
+      touchdown_time_ = time;
+      landed_foot_ = swing_left_ ? 0 : 1;
       // run the dual-support controller once for f_dual->single of the foot that just landed
       dual_->task(0).desired_position[0] = com_height_;
       if (dual_->compute(*model_) == Status::kOk) transition_force_ = dual_->transitionForce(swing_left_ ? 0 : 1);
@@ -178,8 +198,16 @@ void WalkingBehavior::planStep(double time) noexcept {
   // the pendulum's pivot is the ground under the stance foot
   const Eigen::Vector3d pivot(stance[0], stance[1], stance[2] - opt_.foot_radius);
   plan_ = planner_->plan(now, pivot, time_to_switch, swing_left_ ? 1 : -1, groundHeight(com[0], com[1]), p);
-  const double gx = plan_.footstep[0], gy = plan_.footstep[1];
-  landing_target_ = Eigen::Vector3d(gx, gy, groundHeight(gx, gy) + opt_.foot_radius);
+  double gx = plan_.footstep[0];
+  const double gy = plan_.footstep[1];
+  if (opt_.surface == 1 && opt_.edge_keepout > 0.0) {
+    // keep the footstep off the platform's edges: the nearest point at least edge_keepout away
+    for (const double e : {0.5 * (opt_.surface_x0 + opt_.surface_x1), 0.5 * (opt_.surface_x2 + opt_.surface_x3)})
+      if (std::abs(gx - e) < opt_.edge_keepout) gx = gx < e ? e - opt_.edge_keepout : e + opt_.edge_keepout;
+    plan_.footstep[0] = gx;
+  }
+  const double gz = opt_.true_ground ? terrainHeight(gx, gy) : groundHeight(gx, gy);
+  landing_target_ = Eigen::Vector3d(gx, gy, gz + opt_.foot_radius);
   planned_ = true;
   telemetry_.segment<2>(9) = plan_.footstep;
   telemetry_[11] = plan_.switch_state.x;
@@ -202,9 +230,18 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
   } else if (phase_ == WalkPhase::kLifting) {
     const double T = opt_.lifting, s = std::clamp(t / T, 0.0, 1.0);
     swing.desired_position = lift_start_;
-    const double H = opt_.lift_height + lift_clearance_;
-    swing.desired_position[2] += H * (3 * s * s - 2 * s * s * s);
-    swing.desired_velocity[2] = H * (6 * s - 6 * s * s) / T;
+    // over terrain: edge_lift above the highest ground within reach, at least lift_height above the lift-off ground
+    const double H = opt_.edge_lift > 0.0 ? std::max(opt_.lift_height, lift_clearance_ + opt_.edge_lift)
+                                          : opt_.lift_height + lift_clearance_;
+    if (opt_.swing_quintic) {
+      double v, a;
+      swing.desired_position[2] = quintic(lift_start_[2], lift_start_[2] + H, 0.0, T, t, v, a);
+      swing.desired_velocity[2] = v;
+      swing.desired_acceleration[2] = a;
+    } else {
+      swing.desired_position[2] += H * (3 * s * s - 2 * s * s * s);
+      swing.desired_velocity[2] = H * (6 * s - 6 * s * s) / T;
+    }
   } else if (phase_ == WalkPhase::kLanding) {
     // a third-order polynomial to the landing point, arriving with a small downward speed; after
     // the nominal time the foot keeps descending until the switch closes (late touchdown)
@@ -212,7 +249,8 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
     for (int k = 0; k < 3; ++k) {
       double v, a;
       const double v1 = k == 2 ? -opt_.touchdown_speed : 0.0;
-      swing.desired_position[k] = cubic(landing_start_[k], landing_target_[k], v1, T, t, v, a);
+      swing.desired_position[k] = opt_.swing_quintic ? quintic(landing_start_[k], landing_target_[k], v1, T, t, v, a)
+                                                     : cubic(landing_start_[k], landing_target_[k], v1, T, t, v, a);
       swing.desired_velocity[k] = v;
       swing.desired_acceleration[k] = a;
     }
@@ -231,6 +269,8 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   const bool single = phase_ == WalkPhase::kLifting || phase_ == WalkPhase::kLanding;
   stance[0] = !single || !swing_left_;
   stance[1] = !single || swing_left_;
+  if (landed_foot_ >= 0 && time - touchdown_time_ < opt_.estimator_settle_time)
+    stance[static_cast<std::size_t>(landed_foot_)] = false;
   if (!state_->update(time, in, *model_, &stance)) return;
   const Eigen::Matrix3d R = model_->baseRotation();
   const double yaw = std::atan2(R(1, 0), R(0, 0));

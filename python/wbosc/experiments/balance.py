@@ -65,6 +65,7 @@ def walking_options(info, hume_cfg, params):
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
     o.planner = pp
     o.planner_rate_lead = params.get("rate_lead", pl.get("rate_lead", 0.0))
+    o.estimator_settle_time = params.get("settle_time", hume_cfg.get("estimator", {}).get("settle_time", 0.0))
     g = hume_cfg["gains"]
     dual = [g["dual_support"][k] for k in ("com_z", "yaw", "pitch", "roll")]
     single = [g["single_support"][k] for k in ("com_z", "pitch", "roll", "foot_x", "foot_y", "foot_z")]
@@ -81,6 +82,10 @@ def walking_options(info, hume_cfg, params):
         o.surface_x0, o.surface_x1, o.surface_x2, o.surface_x3 = t["x"]
         o.goal_speed = params["goal_speed"]
         o.goal_x_end = params["goal_x_end"]
+        o.true_ground = bool(params.get("true_ground", False))
+        o.swing_quintic = bool(params.get("swing_quintic", False))
+        o.edge_lift = float(params.get("edge_lift", 0.0))
+        o.edge_keepout = float(params.get("edge_keepout", 0.0))
     return o
 
 
@@ -191,7 +196,9 @@ def terrain_params():
     world = {"type": "platform", "platform_height": T["rise"], "platform_start": T["start"],
              "platform_length": T["length"]}
     return {"terrain": {"rise": T["rise"], "x": [x0, x1, x2, x3]}, "world_terrain": world,
-            "goal_speed": T["goal_speed"], "goal_x_end": T["goal_end"]}
+            "goal_speed": T["goal_speed"], "goal_x_end": T["goal_end"],
+            "true_ground": T.get("true_ground", False), "swing_quintic": T.get("swing_quintic", False),
+            "edge_lift": T.get("edge_lift", 0.0), "edge_keepout": T.get("edge_keepout", 0.0)}
 
 
 def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None, pushes=(),

@@ -50,6 +50,13 @@ def validate_world_config(cfg: dict) -> None:
         raise InputError("terrain.wedge_angle_deg must be in (0, 80)")
     if cfg["planarizer"]["linkage_mass"] < 0:
         raise InputError("planarizer.linkage_mass must be >= 0")
+    me = cfg["model_error"]
+    for key in ("mass_scale", "torso_mass_scale"):
+        if not (np.isfinite(me[key]) and me[key] > 0):
+            raise InputError(f"model_error.{key} must be a positive factor, got {me[key]}")
+    off = me["torso_com_offset"]
+    if len(off) != 3 or not all(np.isfinite(x) and abs(x) < 0.2 for x in off):
+        raise InputError(f"model_error.torso_com_offset must be 3 finite values within 0.2 m, got {off}")
 
 
 def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0) -> _core.SimConfig:
@@ -66,7 +73,7 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
     sc.stance_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff)
                        for kp, ki, kd in zip(tc["stance_kp"], tc["stance_ki"], tc["kd_motor"])]
     sc.swing_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff)
-                      for kp, ki, kd in zip(tc["swing_kp"], tc["swing_ki"], tc["kd_motor"])]
+                      for kp, ki, kd in zip(tc["swing_kp"], tc["swing_ki"], tc.get("swing_kd_motor", tc["kd_motor"]))]
     sens = _core.SensorConfig()
     je, me, st, imu, mc, ct = (s["joint_encoder"], s["motor_encoder"], s["spring_torque"], s["imu"], s["mocap"],
                                s["contact"])

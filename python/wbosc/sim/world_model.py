@@ -88,6 +88,21 @@ def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_bas
         torso.insert(0, roll)
         torso.insert(0, pitch)
 
+    # ---- model error: the world's robot is not exactly the controller's model
+    me = cfg["model_error"]
+    for body in torso.iter("body"):
+        inertial = body.find("inertial")
+        if inertial is None:
+            continue
+        scale = me["mass_scale"] * (me["torso_mass_scale"] if body is torso else 1.0)
+        inertial.set("mass", _f(float(inertial.get("mass")) * scale))
+        for key in ("fullinertia", "diaginertia"):
+            if inertial.get(key) is not None:
+                inertial.set(key, _vec(float(x) * scale for x in inertial.get(key).split()))
+        if body is torso:
+            pos = [float(x) for x in inertial.get("pos", "0 0 0").split()]
+            inertial.set("pos", _vec(p + d for p, d in zip(pos, me["torso_com_offset"])))
+
     # ---- SEAs: a rotor body per joint in the joint's parent body, coupled by a tendon spring
     tendon = ET.SubElement(root, "tendon")
     actuator = root.find("actuator")

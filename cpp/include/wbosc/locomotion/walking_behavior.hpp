@@ -42,12 +42,27 @@ struct WalkingOptions {
   double max_late = 0.1;              // s the landing may overrun before the step is forced
   double plan_fraction = 0.7;         // of the lifting phase
   double planner_rate_lead = 0.0;     // m: planner CoM velocity + ω_torso × (this · torso z axis)
+  // s after touchdown during which the landed foot is not used as a rest point by the estimator
+  // (the foot is still settling: impact bounce and slip); the old stance foot carries the estimate
+  double estimator_settle_time = 0.0;
   // planner
   PlannerParams planner;
   double com_height = -1.0;           // desired CoM height over flat ground (< 0: the height at release)
   int surface = 0;                    // 0 flat, 1 piecewise (paper's platform surface)
   double surface_rise = 0.07, surface_x0 = 0.5, surface_x1 = 0.8, surface_x2 = 1.3, surface_x3 = 1.6;
   double goal_speed = 0.0;            // m/s: the goal moves along x at this speed (terrain walking)
+  // platform terrain (surface 1): the ground is a step of surface_rise between the centres of the
+  // CoM surface's blends (the platform's edges). true_ground: landing targets at that height, not
+  // at the blended CoM surface minus the CoM height. edge_keepout: planned footsteps are moved to
+  // at least this far (m) from an edge.
+  bool true_ground = false;
+  // swing references: quintic (zero acceleration at both ends of the rise and of the landing)
+  // instead of the cubic rise and cubic landing (acceleration steps at the phase switches)
+  bool swing_quintic = false;
+  // > 0: the swing apex is max(lift_height, highest ground within reach + edge_lift) above the
+  // lift-off ground, instead of lift_height above the highest ground
+  double edge_lift = 0.0;
+  double edge_keepout = 0.0;
   double goal_x_end = 0.0;
   // task gains (Table I): dual [com_z, yaw, pitch, roll], single [com_z, pitch, roll, foot x, y, z]
   TaskGains dual_gains, single_gains;
@@ -78,6 +93,7 @@ class WalkingBehavior : public RobotSoftware {
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
   double groundHeight(double x, double y) const noexcept;
+  double terrainHeight(double x, double y) const noexcept;  // the step itself (surface 1), else groundHeight
 
   WalkingOptions opt_;
   std::unique_ptr<RobotModel> model_;
@@ -88,7 +104,8 @@ class WalkingBehavior : public RobotSoftware {
   std::unique_ptr<PhaseSpacePlanner> planner_;
   int lfoot_ = 0, rfoot_ = 1;
   WalkPhase phase_ = WalkPhase::kStartup;
-  double phase_start_ = 0.0, landing_end_ = 0.0;
+  double phase_start_ = 0.0, landing_end_ = 0.0, touchdown_time_ = -1.0;
+  int landed_foot_ = -1;
   bool swing_left_ = false, planned_ = false, released_ = false, started_ = false;
   int steps_ = 0;
   Eigen::Vector3d lift_start_ = Eigen::Vector3d::Zero(), landing_start_ = Eigen::Vector3d::Zero();
