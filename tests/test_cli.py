@@ -40,3 +40,12 @@ def test_bench_rejects_a_missing_tsid_program(tmp_path):
     r = run_cli("bench", "--samples", "50", "--tsid", str(tmp_path / "nope"), "--json", str(tmp_path / "b.json"))
     assert r.returncode == 2 and "--tsid" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "b.json").exists()
+
+
+def test_bench_reports_a_failing_tsid_program_in_one_line(tmp_path):
+    prog = tmp_path / "fake_tsid"
+    prog.write_text("#!/bin/sh\necho 'libtsid.so: cannot open shared object file' >&2\nexit 127\n")
+    prog.chmod(0o755)
+    r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--tsid", str(prog), "--json", str(tmp_path / "b.json"))
+    assert r.returncode == 2 and "TSID benchmark program failed (exit 127)" in r.stderr and "libtsid.so" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "b.json").exists()

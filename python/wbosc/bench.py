@@ -156,7 +156,10 @@ def bench_tsid(program: str, samples: int) -> list[dict]:
     args = [program, str(info.urdf), str(samples)] + [repr(float(x)) for x in np.concatenate([q, v])]
     res = subprocess.run(args, capture_output=True, text=True)
     if res.returncode != 0:
-        raise RuntimeError(f"the TSID benchmark failed (exit {res.returncode}): {res.stderr.strip()[-300:]}")
+        from .errors import InputError
+
+        detail = res.stderr.strip().splitlines()[-1:] or [""]
+        raise InputError(f"--tsid: the TSID benchmark program failed (exit {res.returncode}): {detail[0][:200]}")
     data = json.loads(res.stdout)
     out = []
     for name in ("dual", "single"):
