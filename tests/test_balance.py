@@ -52,6 +52,15 @@ def test_terrain_crossing_in_the_ideal_world():
     on_top = (log["com_position"][:, 0] > balance.TERRAIN["start"] + 0.2) & (log["com_position"][:, 0] < end - 0.2)
     assert on_top.any()
     assert (log["com_position"][on_top, 2] - log["com_position"][0, 2]).mean() > 0.05
+    # the swing over the edges (config/experiments.toml [terrain]): planned footsteps keep 4 cm off
+    # both edges, and a footstep on the platform lands at its own height (+ the foot radius)
+    start = balance.TERRAIN["start"]
+    fx, tz = log["robot_plan_foot_x"], log["robot_swing_target_z"]
+    planned = fx != 0
+    for edge in (start, end):
+        assert np.abs(fx[planned] - edge).min() >= 0.04 - 1e-9
+    on = planned & (fx > start + 0.05) & (fx < end - 0.05)
+    assert on.any() and np.allclose(tz[on], balance.TERRAIN["rise"] + 0.01, atol=1e-9)
 
 
 def test_realistic_world_balances():
