@@ -55,6 +55,35 @@ def test_flat_newton_footstep_equals_the_analytic_law(rng):
         assert r.footstep == pytest.approx(lipm_step(sw, 0.9, p.t_prime_x, p.t_prime_y), abs=1e-6)
 
 
+def test_double_support_coast_shifts_the_flat_footstep_as_the_analytic_law(rng):
+    """dual_time: the CoM coasts for t_c after the switch, then the new foot is the pivot until
+    t′: on flat ground x_p = (x + ẋ t_c) + ẋ coth(ω (t′ − t_c))/ω, and the velocity reverses at t′."""
+    pip = c.PrismaticInvertedPendulum(c.FlatSurface(0.9))
+    planner = c.PhaseSpacePlanner(pip)
+    p = c.PlannerParams()
+    p.kappa_x = p.kappa_y = 0.0
+    p.max_step_x = p.max_step_y = 10.0
+    p.min_step_y = p.min_foot_separation = -10.0
+    p.max_foot_separation = 10.0
+    p.dual_time = 0.064
+    for _ in range(50):
+        now = c.PipState(rng.normal(0, 0.05), rng.normal(0, 0.3), rng.normal(0, 0.05), rng.normal(0, 0.3))
+        r = planner.plan(now, np.array([0.0, 0.1, 0.0]), rng.uniform(0.05, 0.3), -1, 0.0, p)
+        sw = r.switch_state
+        coasted = c.PipState(sw.x + sw.dx * p.dual_time, sw.dx, sw.y + sw.dy * p.dual_time, sw.dy)
+        expect = lipm_step(coasted, 0.9, p.t_prime_x - p.dual_time, p.t_prime_y - p.dual_time)
+        assert r.converged and r.footstep == pytest.approx(expect, abs=1e-6)
+        after = pip.integrate(coasted, np.array([r.footstep[0], r.footstep[1], 0.0]), p.t_prime_x - p.dual_time)
+        assert abs(after.dx) < 1e-6
+        # and the coast moves the step: without it the footstep differs by about ẋ t_c and more
+        p0 = c.PlannerParams(); p0.kappa_x = p0.kappa_y = 0.0
+        p0.max_step_x = p0.max_step_y = 10.0; p0.min_step_y = p0.min_foot_separation = -10.0
+        p0.max_foot_separation = 10.0
+        r0 = planner.plan(now, np.array([0.0, 0.1, 0.0]), 0.1, -1, 0.0, p0)
+        if abs(sw.dx) > 0.1:
+            assert abs(planner.plan(now, np.array([0.0, 0.1, 0.0]), 0.1, -1, 0.0, p).footstep[0] - r0.footstep[0]) > 1e-3
+
+
 def test_newton_converges_in_bounded_iterations_on_the_curved_surface(rng):
     surf = c.PiecewiseSurface(0.9, 0.07, 0.45, 0.75, 1.05, 1.35)
     planner = c.PhaseSpacePlanner(c.PrismaticInvertedPendulum(surf))
@@ -69,9 +98,13 @@ def test_newton_converges_in_bounded_iterations_on_the_curved_surface(rng):
                        -p.max_goal_bias, p.max_goal_bias)
         foot = np.array(r.footstep) - bias
         if not r.clamped:
+            # integrated as the planner does (to the first reversal time, then on to the second)
             pip = c.PrismaticInvertedPendulum(surf)
-            after = pip.integrate(r.switch_state, np.array([foot[0], foot[1], 0.0]), p.t_prime_x)
-            assert abs(after.dx) < 2e-4  # RK4 at 4 ms on the curved segments: ~1e-4 m/s discretisation
+            t1, t2 = sorted((p.t_prime_x, p.t_prime_y))
+            a = pip.integrate(r.switch_state, np.array([foot[0], foot[1], 0.0]), t1)
+            b = pip.integrate(a, np.array([foot[0], foot[1], 0.0]), t2 - t1)
+            vx, vy = (a.dx, b.dy) if p.t_prime_x <= p.t_prime_y else (b.dx, a.dy)
+            assert abs(vx) < 1e-5 and abs(vy) < 1e-5  # Newton's tolerance is 1e-6 m/s
 
 
 def test_reachability_clamp_and_swing_extension_engage():

@@ -451,7 +451,7 @@ NB_MODULE(_core, mod) {
 #define F(name) pp.def_rw(#name, &wbosc::PlannerParams::name);
   F(t_prime_x) F(t_prime_y) F(kappa_x) F(kappa_y) F(goal_x) F(goal_y) F(step_period) F(max_step_x) F(min_step_y)
   F(max_step_y) F(min_switch_velocity) F(max_extension) F(extension_step) F(max_iterations) F(tolerance)
-  F(want_path) F(min_foot_separation) F(max_foot_separation) F(max_goal_bias)
+  F(want_path) F(min_foot_separation) F(max_foot_separation) F(max_goal_bias) F(dual_time)
 #undef F
   nb::class_<wbosc::PlanResult>(mod, "PlanResult")
       .def_ro("converged", &wbosc::PlanResult::converged)

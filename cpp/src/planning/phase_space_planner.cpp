@@ -7,6 +7,14 @@
 
 namespace wbosc {
 
+namespace {
+PipState coast(PipState s, double t) noexcept {  // no horizontal acceleration for t
+  s.x += s.dx * t;
+  s.y += s.dy * t;
+  return s;
+}
+}  // namespace
+
 void PiecewiseSurface::evaluate(double x, double, double& h, double& hx, double& hy, double& hxx, double& hxy,
                                 double& hyy) const noexcept {
   hy = hxy = hyy = 0.0;
@@ -62,8 +70,9 @@ PipState PrismaticInvertedPendulum::integrate(PipState s, double xp, double yp, 
 
 Eigen::Vector2d PhaseSpacePlanner::reversalVelocity(const PipState& s, const Eigen::Vector2d& foot, double z,
                                                     const PlannerParams& p, Eigen::Vector2d* position) const noexcept {
-  const double t1 = std::min(p.t_prime_x, p.t_prime_y), t2 = std::max(p.t_prime_x, p.t_prime_y);
-  const PipState a = pip_->integrate(s, foot[0], foot[1], z, t1);
+  const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
+  const double t1 = std::min(p.t_prime_x, p.t_prime_y) - tc, t2 = std::max(p.t_prime_x, p.t_prime_y) - tc;
+  const PipState a = pip_->integrate(coast(s, tc), foot[0], foot[1], z, t1);
   const PipState b = pip_->integrate(a, foot[0], foot[1], z, t2 - t1);
   const bool x_first = p.t_prime_x <= p.t_prime_y;
   if (position) *position = {x_first ? a.x : b.x, x_first ? b.y : a.y};
@@ -82,15 +91,18 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
     // initial guess: the linear pendulum's velocity-reversal step, x_p = x + ẋ coth(ω t′)/ω
     const double z0 = std::max(pip_->surface().height(sw.x, sw.y) - z_next, 0.05);
     const double w = std::sqrt(g / z0);
-    Eigen::Vector2d foot(sw.x + sw.dx / (w * std::tanh(w * p.t_prime_x)), sw.y + sw.dy / (w * std::tanh(w * p.t_prime_y)));
+    const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
+    const double tx = p.t_prime_x - tc, ty = p.t_prime_y - tc;
+    const PipState sc = coast(sw, tc);
+    Eigen::Vector2d foot(sc.x + sc.dx / (w * std::tanh(w * tx)), sc.y + sc.dy / (w * std::tanh(w * ty)));
     // Newton with a 2x2 Jacobian (x and y couple through z on curved surfaces): the linear
     // pendulum's, ∂ẋ(t′)/∂x_p = −ω sinh(ω t′) per axis at the local height, to start, improved by
     // Broyden's rank-one update after every step (the map is monotonic and nearly linear; on flat
     // ground the first step is exact). No extra integrations for derivatives.
     Eigen::Vector2d r = reversalVelocity(sw, foot, z_next, p);
     Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
-    J(0, 0) = -w * std::sinh(w * p.t_prime_x);
-    J(1, 1) = -w * std::sinh(w * p.t_prime_y);
+    J(0, 0) = -w * std::sinh(w * tx);
+    J(1, 1) = -w * std::sinh(w * ty);
     for (int it = 0; it < p.max_iterations; ++it) {
       out.iterations = it + 1;
       if (r.cwiseAbs().maxCoeff() < p.tolerance) { out.converged = true; break; }
@@ -105,7 +117,7 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
     }
     if (!out.converged && r.allFinite() && r.cwiseAbs().maxCoeff() < p.tolerance) out.converged = true;
     if (!out.converged || !foot.allFinite()) {  // fall back to the linear-pendulum step
-      foot = Eigen::Vector2d(sw.x + sw.dx / (w * std::tanh(w * p.t_prime_x)), sw.y + sw.dy / (w * std::tanh(w * p.t_prime_y)));
+      foot = Eigen::Vector2d(sc.x + sc.dx / (w * std::tanh(w * tx)), sc.y + sc.dy / (w * std::tanh(w * ty)));
       if (!foot.allFinite()) foot = Eigen::Vector2d(sw.x, sw.y);
     }
     // goal bias: x_p = x_reversal + κ (x_switch − x_goal)
@@ -128,7 +140,7 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
     }
     bool too_slow = false;
     if (p.min_switch_velocity > 0.0) {
-      const PipState next = pip_->integrate(sw, foot[0], foot[1], z_next, p.step_period);
+      const PipState next = pip_->integrate(coast(sw, tc), foot[0], foot[1], z_next, std::max(0.0, p.step_period - tc));
       out.next_switch_velocity = {next.dx, next.dy};
       too_slow = out.next_switch_velocity.norm() < p.min_switch_velocity;
     }

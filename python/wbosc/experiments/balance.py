@@ -59,8 +59,9 @@ def walking_options(info, hume_cfg, params):
     pl = hume_cfg["planner"]
     o.transition, o.lifting, o.landing, o.dual_support = pl["transition"], pl["lifting"], pl["landing"], pl["dual_support"]
     pp = _core.PlannerParams()
-    pp.kappa_x, pp.kappa_y = pl["kappa"]
-    pp.t_prime_x, pp.t_prime_y = pl["t_prime"]
+    pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
+    pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
+    pp.dual_time = params.get("dual_time", pl.get("dual_time", 0.0))
     pp.goal_x, pp.goal_y = params["goal"]
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
     o.planner = pp

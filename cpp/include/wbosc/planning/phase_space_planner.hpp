@@ -115,6 +115,11 @@ struct PlannerParams {
   // the curved surface (~1.5e-4 m at 4 ms against 1 ms), so tighter buys nothing
   double tolerance = 1e-6;
   bool want_path = false;                      // also sample the predicted CoM path (for plots)
+  // s after the switch during which the CoM coasts (no horizontal acceleration) before the new
+  // foot becomes the pendulum's pivot: the double-support phases (landing transition, dual
+  // support, lifting transition), in which the dual-support controller leaves the CoM's
+  // horizontal motion free. t′ and the step period still count from the switch (0: off).
+  double dual_time = 0.0;
 };
 
 struct PlanResult {
