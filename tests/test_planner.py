@@ -75,6 +75,15 @@ def test_double_support_coast_shifts_the_flat_footstep_as_the_analytic_law(rng):
         assert r.converged and r.footstep == pytest.approx(expect, abs=1e-6)
         after = pip.integrate(coasted, np.array([r.footstep[0], r.footstep[1], 0.0]), p.t_prime_x - p.dual_time)
         assert abs(after.dx) < 1e-6
+        # the predicted path (for plots) coasts too: straight at the switch velocity until t_c
+        p.want_path = True
+        path = np.array(planner.plan(now, np.array([0.0, 0.1, 0.0]), 0.1, -1, 0.0, p).path)
+        p.want_path = False
+        post = path[path[:, 3] == 1.0]
+        t = post[:, 0] - post[0, 0]
+        k = t <= p.dual_time
+        sw2 = planner.plan(now, np.array([0.0, 0.1, 0.0]), 0.1, -1, 0.0, p).switch_state
+        assert k.sum() > 3 and np.allclose(post[k, 1], sw2.x + sw2.dx * t[k], atol=1e-12)
         # and the coast moves the step: without it the footstep differs by about ẋ t_c and more
         p0 = c.PlannerParams(); p0.kappa_x = p0.kappa_y = 0.0
         p0.max_step_x = p0.max_step_y = 10.0; p0.min_step_y = p0.min_foot_separation = -10.0

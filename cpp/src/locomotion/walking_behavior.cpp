@@ -120,10 +120,14 @@ double WalkingBehavior::groundHeight(double x, double y) const noexcept {
   return surface_->height(x, y) - com_height_;
 }
 
+std::array<double, 2> WalkingBehavior::platformEdges() const noexcept {
+  return {0.5 * (opt_.surface_x0 + opt_.surface_x1), 0.5 * (opt_.surface_x2 + opt_.surface_x3)};
+}
+
 double WalkingBehavior::terrainHeight(double x, double y) const noexcept {
   if (opt_.surface != 1) return groundHeight(x, y);
-  const double e1 = 0.5 * (opt_.surface_x0 + opt_.surface_x1), e2 = 0.5 * (opt_.surface_x2 + opt_.surface_x3);
-  return x >= e1 && x <= e2 ? opt_.surface_rise : 0.0;
+  const auto e = platformEdges();
+  return x >= e[0] && x <= e[1] ? opt_.surface_rise : 0.0;
 }
 
 void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
@@ -202,7 +206,7 @@ void WalkingBehavior::planStep(double time) noexcept {
   const double gy = plan_.footstep[1];
   if (opt_.surface == 1 && opt_.edge_keepout > 0.0) {
     // keep the footstep off the platform's edges: the nearest point at least edge_keepout away
-    for (const double e : {0.5 * (opt_.surface_x0 + opt_.surface_x1), 0.5 * (opt_.surface_x2 + opt_.surface_x3)})
+    for (const double e : platformEdges())
       if (std::abs(gx - e) < opt_.edge_keepout) gx = gx < e ? e - opt_.edge_keepout : e + opt_.edge_keepout;
     plan_.footstep[0] = gx;
   }
@@ -243,7 +247,8 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
       swing.desired_velocity[2] = H * (6 * s - 6 * s * s) / T;
     }
   } else if (phase_ == WalkPhase::kLanding) {
-    // a third-order polynomial to the landing point, arriving with a small downward speed; after
+    // a third-order (with swing_quintic: fifth-order) polynomial to the landing point, arriving
+    // with a small downward speed; after
     // the nominal time the foot keeps descending until the switch closes (late touchdown)
     const double T = std::max(landing_end_, 0.05);
     for (int k = 0; k < 3; ++k) {

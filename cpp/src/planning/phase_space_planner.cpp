@@ -158,8 +158,13 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
   }
   s = out.switch_state;
   const double t_after = std::max(p.t_prime_x, p.t_prime_y);
+  const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
   for (int i = 0; i < half; ++i) {
-    if (i > 0) s = pip_->integrate(s, out.footstep[0], out.footstep[1], z_next, t_after / (half - 1));
+    if (i > 0) {  // the coast through double support first, then the pendulum on the new foot
+      const double t0 = t_after * (i - 1) / (half - 1), t1 = t_after * i / (half - 1);
+      const double c = std::clamp(tc - t0, 0.0, t1 - t0);
+      s = pip_->integrate(coast(s, c), out.footstep[0], out.footstep[1], z_next, t1 - t0 - c);
+    }
     out.path[half + i] = Eigen::Vector4d(t_sw + t_after * i / (half - 1), s.x, s.y, 1.0);
   }
   out.path_size = PlanResult::kPath;

@@ -94,6 +94,7 @@ class WalkingBehavior : public RobotSoftware {
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
   double groundHeight(double x, double y) const noexcept;
   double terrainHeight(double x, double y) const noexcept;  // the step itself (surface 1), else groundHeight
+  std::array<double, 2> platformEdges() const noexcept;     // x of the platform's edges (surface 1)
 
   WalkingOptions opt_;
   std::unique_ptr<RobotModel> model_;
