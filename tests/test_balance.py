@@ -63,6 +63,15 @@ def test_terrain_crossing_in_the_ideal_world():
     assert on.any() and np.allclose(tz[on], balance.TERRAIN["rise"] + 0.01, atol=1e-9)
 
 
+def test_terrain_crossing_in_the_realistic_world():
+    """The realistic world (SEAs, latency, noise, estimator) steps up onto the platform and off it
+    (seed 0; docs/experiments.md reports 17 of 20 seeds crossing in 25 s)."""
+    params = balance.terrain_params()
+    log, timing, fell, steps = balance.simulate("realistic", seed=0, duration=14.0, params=params)
+    c = balance.crossing(log)
+    assert not fell and c["crossed_platform"]
+
+
 def test_realistic_world_balances():
     """The realistic world (SEAs and PI torque loops, latency, sensor noise and bias, the
     estimator): 20 steps without falling, orientation within the paper's bound."""
