@@ -170,13 +170,11 @@ def bench_tsid(program: str, samples: int) -> list[dict]:
 
 
 def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None) -> list[dict]:
-    ticks = bench_ticks(samples)
+    ticks = bench_ticks(samples) + (bench_tsid(tsid, samples) if tsid else [])
+    by = {r["name"]: r for r in ticks}
     if tsid:
-        ticks += bench_tsid(tsid, samples)
-        by = {r["name"]: r for r in ticks}
         for name in ("dual", "single"):
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
-    by = {r["name"]: r for r in ticks}
     by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
     return (bench_model(samples) + ticks + bench_estimator(samples) + bench_planner(min(samples, 2000))
             + bench_loop(loop_duration))

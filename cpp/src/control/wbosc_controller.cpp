@@ -47,7 +47,6 @@ WboscController::WboscController(const RobotModel& model, std::vector<ContactSpe
   const int k = contacts_.numContacts();
   n_int_ = k >= 2 ? wbosc::numInternalForces(k) : 0;
   P_ = Eigen::MatrixXd::Identity(na_, na_);
-  W_ = Eigen::MatrixXd::Zero(n_int_, 3 * k);
   X_ = Eigen::MatrixXd::Zero(na_, n_int_);
   XtX_ = Eigen::MatrixXd::Zero(n_int_, n_int_);
   JintT_ = Eigen::MatrixXd::Zero(na_, n_int_);
@@ -155,7 +154,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
 
   // ---- predicted reaction forces (eq. 30/31) and contact feasibility
   contacts_.reactionForces(model, tau_, reaction_);
-  if (n_int_ > 0) f_int_predicted_.noalias() = W_ * reaction_;
+  if (n_int_ > 0) f_int_predicted_.noalias() = contacts_.internalForces() * reaction_;
   violations_ = 0;
   for (int c = 0; c < contacts_.numContacts(); ++c) {
     const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
@@ -174,12 +173,12 @@ Status WboscController::compute(const RobotModel& model) noexcept {
 }
 
 void WboscController::computeInternalForces(const RobotModel& model) noexcept {
-  W_ = contacts_.internalForces();
+  const Eigen::MatrixXd& W = contacts_.internalForces();  // W_int of this tick's contact update
   const Eigen::MatrixXd& Jbar = contacts_.supportJacobianBar();
   const Eigen::MatrixXd& Lstar = contacts_.actuationNullProjector();
   // X = J̄*_{i|l} = L* U J̄s Wᵀ  (na x n_int)
   f_candidate_.setZero();
-  JintT_.noalias() = Jbar.bottomRows(na_) * W_.transpose();
+  JintT_.noalias() = Jbar.bottomRows(na_) * W.transpose();
   X_.noalias() = Lstar * JintT_;
   XtX_.noalias() = X_.transpose() * X_;
   xtx_pinv_.compute(XtX_, 1e-9);
@@ -187,22 +186,22 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
   // μ_i* + p_i* = W (J̄sᵀ (b + g) − Λs J̇s q̇)
   vtmp_rows_.noalias() = Jbar.transpose() * contacts_.biasForces();
   vtmp_rows_.noalias() -= contacts_.supportInertia() * contacts_.supportJdotQdot();
-  internal_bias_.noalias() = W_ * vtmp_rows_;
+  internal_bias_.noalias() = W * vtmp_rows_;
   // F_int,{t} = W J̄sᵀ Uᵀ τ_task
   vtmp_rows_.noalias() = Jbar.bottomRows(na_).transpose() * tau_task_;
-  vtmp_int_.noalias() = W_ * vtmp_rows_;
+  vtmp_int_.noalias() = W * vtmp_rows_;
   // measured internal forces from the spring torques (eq. 6, with the J̇s the print drops)
   contacts_.reactionForces(model, measured_joint_torque, f_candidate_);
-  f_int_measured_.noalias() = W_ * f_candidate_;
+  f_int_measured_.noalias() = W * f_candidate_;
   if (internal_force_mode == InternalForceMode::kOff) return;
   if (internal_force_mode == InternalForceMode::kStatics) {
     // reaction forces of the task torques alone, without their internal component
     contacts_.reactionForces(model, tau_task_, f_candidate_);
-    Mtmp_.noalias() = W_ * W_.transpose();
+    Mtmp_.noalias() = W * W.transpose();
     wwt_pinv_.compute(Mtmp_, 1e-9);
-    W_pinvT_.noalias() = W_.transpose() * wwt_pinv_.pinv();
+    W_pinvT_.noalias() = W.transpose() * wwt_pinv_.pinv();
     f_perp_ = f_candidate_;
-    vtmp_int2_.noalias() = W_ * f_candidate_;
+    vtmp_int2_.noalias() = W * f_candidate_;
     f_perp_.noalias() -= W_pinvT_ * vtmp_int2_;
     chooseInternalForceByStatics();
   }

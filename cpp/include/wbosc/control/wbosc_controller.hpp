@@ -86,7 +86,7 @@ class WboscController {
   const Eigen::VectorXd& predictedReactionForces() const { return reaction_; }  // F_r, eq. 30
   const Eigen::VectorXd& predictedInternalForces() const { return f_int_predicted_; }
   const Eigen::VectorXd& measuredInternalForces() const { return f_int_measured_; }
-  const Eigen::MatrixXd& internalForceMatrix() const { return W_; }
+  const Eigen::MatrixXd& internalForceMatrix() const { return contacts_.internalForces(); }
   const Eigen::MatrixXd& internalForceJacobianBar() const { return X_; }       // J̄*_{i|l}
   const Eigen::MatrixXd& internalForceJacobianT() const { return JintT_; }     // J*_{i|l}ᵀ
   const Eigen::VectorXd& frictionMargin() const { return margin_; }            // μ f_n − |f_t| per contact
@@ -125,7 +125,7 @@ class WboscController {
   std::vector<LevelReport> level_reports_;
   WboscOptions options_;
   int na_ = 0, nv_ = 0, n_int_ = 0;
-  Eigen::MatrixXd P_, W_, X_, XtX_, JintT_, Mtmp_;
+  Eigen::MatrixXd P_, X_, XtX_, JintT_, Mtmp_;
   Eigen::VectorXd tau_, tau_task_, tau_int_, tau_good_, reaction_, f_int_predicted_, f_int_measured_, margin_;
   Eigen::VectorXd vtmp_na_, vtmp_rows_, vtmp_int_, vtmp_int2_, internal_bias_, f_perp_, f_candidate_;
   Eigen::MatrixXd W_pinvT_;  // Wᵀ (W Wᵀ)⁺: internal forces -> reaction forces
