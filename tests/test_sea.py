@@ -5,31 +5,29 @@ import pytest
 
 from wbosc import _core
 
-from .world_helpers import fixed_base_world, joint_ids
+from .world_helpers import SeaWorld
 
 
 def step_response(joint, gains_kind="stance", friction=0.0, tau_ref=2.0, duration=0.25):
     # 2 N·m: small enough that Kp·e stays inside the 150 N·m motor limit (no saturation)
-    m, d, cfg, info = fixed_base_world(lock_links=True, friction=friction)
-    j = info.metadata["actuated_joints"].index(joint)
-    tc = cfg["torque_control"]
+    w = SeaWorld(lock_links=True, friction=friction)
+    j = w.index(joint)
+    tc = w.cfg["torque_control"]
     ff = tc["feedforward"]
     stance = _core.JointTorqueGains(tc["stance_kp"][j], tc["stance_ki"][j], tc["kd_motor"][j], tc["integral_limit"], ff)
     swing = _core.JointTorqueGains(tc["swing_kp"][j], tc["swing_ki"][j], tc["swing_kd_motor"][j], tc["integral_limit"], ff)
     ctl = _core.JointTorqueController()
     ctl.set_gains(stance, swing)
-    qa, da, qr, dr, act, k = joint_ids(m, joint)
-    dt = m.opt.timestep
     out = []
-    for _ in range(int(duration / dt)):
-        tau_s = k * (d.qpos[qr] - d.qpos[qa])
-        d.ctrl[act] = ctl.update(tau_ref, tau_s, d.qvel[dr], gains_kind == "swing", dt)
-        mujoco.mj_step(m, d)
-        out.append(k * (d.qpos[qr] - d.qpos[qa]))
-    params = dict(k=k, J=cfg["sea"]["rotor_inertia"][j], b=cfg["sea"]["rotor_damping"][j],
+    for _ in range(int(duration / w.dt)):
+        w.motor[j] = ctl.update(tau_ref, w.spring_torque(j), w.seas[j].velocity, gains_kind == "swing", w.dt)
+        w.step()
+        out.append(w.spring_torque(j))
+    p = w.params[j]
+    params = dict(k=p.stiffness, J=p.rotor_inertia, b=p.rotor_damping,
                   kp=(stance if gains_kind == "stance" else swing).kp,
                   kd=(stance if gains_kind == "stance" else swing).kd_motor, ff=ff)
-    return np.arange(1, len(out) + 1) * dt, np.array(out), params
+    return np.arange(1, len(out) + 1) * w.dt, np.array(out), params
 
 
 def identify(t, y, target):
@@ -114,32 +112,55 @@ def test_gain_schedule_changes_response_as_predicted():
 def test_integral_gain_on_swing_removes_friction_error():
     """With rotor stiction, the stance (P only) loop keeps a static error of
     ((1 − f) τ_ref + friction)/(1 + Kp); the swing loop's integral works it off (why Sec. IV-A
-    turns it on for swing legs)."""
+    turns it on for swing legs). The friction is exact stiction: the rotor sticks until the
+    integral has wound the motor torque through the friction band (a few seconds at Table I's
+    right-knee Ki), then the error decays."""
     _, y_st, p = step_response("r_knee", "stance", friction=3.0, tau_ref=10.0, duration=3.0)
-    _, y_sw, _ = step_response("r_knee", "swing", friction=3.0, tau_ref=10.0, duration=3.0)
+    t, y_sw, _ = step_response("r_knee", "swing", friction=3.0, tau_ref=10.0, duration=12.0)
     err_stance, err_swing = abs(10.0 - y_st[-1]), abs(10.0 - y_sw[-1])
     assert err_stance > 0.05
     assert err_stance <= (10.0 * (1 - p["ff"]) + 3.0) / (1 + p["kp"]) + 0.05
+    stuck = abs(10.0 - y_sw[np.searchsorted(t, 2.0)])
+    assert abs(stuck - abs(10.0 - y_sw[np.searchsorted(t, 0.5)])) < 1e-3  # held by stiction
     # the integral (time constant (1 + Kp)/Ki, 7 s for Table I's right knee) works it off
     assert err_swing < 0.5 * err_stance
-    assert abs(10.0 - y_sw[len(y_sw) // 3]) > err_swing
+    assert err_swing < 0.6 * stuck
 
 
 def test_sea_does_not_gain_energy_with_zero_command():
-    m, d, cfg, info = fixed_base_world(lock_links=False, gravity=False, friction=0.0, damping=0.0)
-    m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
-    for name in info.metadata["actuated_joints"]:
-        qa, da, qr, dr, act, k = joint_ids(m, name)
-        d.qpos[qr] = 0.05  # deflected springs, links at zero
-    mujoco.mj_forward(m, d)
-    e0 = d.energy.sum()
+    w = SeaWorld(lock_links=False, gravity=False, friction=0.0, damping=0.0)
+    w.m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    for sea in w.seas:
+        sea.set_state(0.05, 0.0)  # deflected springs, links at zero
+    e0 = w.energy()
     energies = []
     for _ in range(3000):  # 1 s
-        mujoco.mj_step(m, d)
-        energies.append(d.energy.sum())
+        w.step()
+        energies.append(w.energy())
     energies = np.array(energies)
     assert e0 > 1.0
     # bounded oscillation of the discrete energy, and no secular growth
     assert energies.max() <= e0 * 1.03
     first, last = energies[:600].mean(), energies[-600:].mean()
     assert last <= first * 1.005
+    # the links moved: the energy went back and forth between springs, rotors and links
+    assert max(abs(w.d.qpos[qa]) for qa in w.qadr) > 0.005
+
+
+def test_rotor_friction_holds_below_the_threshold_and_damping_sets_the_final_speed():
+    """The rotor's Coulomb friction is solved exactly: a net torque below the friction level
+    leaves it at rest; above it the implicit step's fixed point is the exact terminal speed
+    (τ − F)/b; the motor torque is clamped to the limit."""
+    p = _core.SeaParameters(stiffness=400.0, rotor_inertia=0.09, rotor_damping=2.0, rotor_friction=3.0,
+                            spring_damping=0.0, torque_limit=100.0)
+    sea = _core.SeriesElasticActuator(p)
+    for _ in range(3000):
+        sea.step(2.9, 0.0, 1 / 3000)
+    assert sea.velocity == 0.0 and sea.angle == 0.0
+    for _ in range(3000):
+        sea.step(2.9, -0.2, 1 / 3000)  # the spring's pull adds to the motor's: 3.1 N·m net
+    assert sea.velocity == pytest.approx((3.1 - 3.0) / 2.0, rel=1e-3)
+    fast = _core.SeriesElasticActuator(p)
+    for _ in range(30000):
+        fast.step(1e4, 0.0, 1 / 3000)
+    assert fast.velocity == pytest.approx((100.0 - 3.0) / 2.0, rel=1e-6)

@@ -148,11 +148,9 @@ def test_model_error_changes_the_world_robot_only():
     m0 = mujoco.MjModel.from_xml_string(W.world_xml_for(base, info, q0))
     m1 = mujoco.MjModel.from_xml_string(W.world_xml_for(err, info, q0))
     torso = m0.body("torso").id
-    legs = [b for b in range(m0.nbody) if b != torso and not m0.body(b).name.startswith(("rotor_", "world"))
-            and m0.body_mass[b] > 1e-3]
+    legs = [b for b in range(m0.nbody) if b != torso and m0.body(b).name != "world" and m0.body_mass[b] > 1e-3]
     assert legs and np.allclose(m1.body_mass[legs], 1.05 * m0.body_mass[legs])
     assert np.allclose(m1.body_inertia[legs], 1.05 * m0.body_inertia[legs])
     assert m1.body_mass[torso] == pytest.approx(1.05 * 1.1 * m0.body_mass[torso])
     assert np.allclose(m1.body_ipos[torso] - m0.body_ipos[torso], [0.01, -0.005, 0.0])
-    assert info.robot_model().total_mass == pytest.approx(float(m0.body_mass[1:].sum() - m0.body_mass[
-        [b for b in range(m0.nbody) if m0.body(b).name.startswith("rotor_")]].sum()), rel=1e-6)
+    assert info.robot_model().total_mass == pytest.approx(float(m0.body_mass[1:].sum()), rel=1e-6)

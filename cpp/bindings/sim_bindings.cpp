@@ -100,6 +100,28 @@ void bindSim(nb::module_& mod) {
       .def_rw("duration", &s::Push::duration)
       .def_rw("force", &s::Push::force);
 
+  nb::class_<s::SeaParameters>(mod, "SeaParameters")
+      .def("__init__",
+           [](s::SeaParameters* p, double k, double J, double b, double F, double bs, double lim) {
+             new (p) s::SeaParameters{k, J, b, F, bs, lim};
+           },
+           "stiffness"_a, "rotor_inertia"_a, "rotor_damping"_a, "rotor_friction"_a, "spring_damping"_a, "torque_limit"_a)
+      .def_ro("stiffness", &s::SeaParameters::stiffness)
+      .def_ro("rotor_inertia", &s::SeaParameters::rotor_inertia)
+      .def_ro("rotor_damping", &s::SeaParameters::rotor_damping)
+      .def_ro("rotor_friction", &s::SeaParameters::rotor_friction)
+      .def_ro("spring_damping", &s::SeaParameters::spring_damping)
+      .def_ro("torque_limit", &s::SeaParameters::torque_limit);
+  nb::class_<s::SeriesElasticActuator>(mod, "SeriesElasticActuator",
+                                       "One SEA's mechanics (rotor behind the spring); see series_elastic_actuator.hpp.")
+      .def(nb::init<const s::SeaParameters&>(), "parameters"_a)
+      .def("set_state", &s::SeriesElasticActuator::setState, "angle"_a, "velocity"_a)
+      .def_prop_ro("angle", &s::SeriesElasticActuator::angle)
+      .def_prop_ro("velocity", &s::SeriesElasticActuator::velocity)
+      .def("spring_torque", &s::SeriesElasticActuator::springTorque, "q_link"_a, "dq_link"_a)
+      .def("step", &s::SeriesElasticActuator::step, "tau_motor"_a, "tau_spring"_a, "dt"_a)
+      .def("energy", &s::SeriesElasticActuator::energy, "q_link"_a);
+
   nb::class_<s::SensorConfig> sc(mod, "SensorConfig");
   sc.def(nb::init<>());
 #define F(name) sc.def_rw(#name, &s::SensorConfig::name);
@@ -112,7 +134,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<s::SimConfig> cfg(mod, "SimConfig");
   cfg.def(nb::init<>());
 #define F(name) cfg.def_rw(#name, &s::SimConfig::name);
-  F(joints) F(leds) F(feet) F(foot_geoms) F(torso) F(servo_period) F(link_delay) F(torque_rate) F(stance_gains)
+  F(joints) F(leds) F(feet) F(foot_geoms) F(seas) F(torso) F(servo_period) F(link_delay) F(torque_rate) F(stance_gains)
   F(swing_gains) F(sensors) F(pushes) F(support_time) F(log_rate) F(seed) F(ideal_torque) F(truth_to_robot)
 #undef F
 

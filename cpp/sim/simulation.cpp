@@ -38,6 +38,15 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   if (static_cast<int>(cfg_.feet.size()) > kMaxContacts) fail("world: at most 4 feet are supported");
   if (cfg_.stance_gains.size() != static_cast<std::size_t>(nj_) || cfg_.swing_gains.size() != static_cast<std::size_t>(nj_))
     fail("world: torque controller gains must be given for every joint");
+  if (cfg_.seas.size() != static_cast<std::size_t>(nj_)) fail("world: SEA parameters must be given for every joint");
+  for (const SeaParameters& p : cfg_.seas) {
+    if (!(p.stiffness > 0.0) || !(p.rotor_inertia > 0.0) || !(p.torque_limit > 0.0) || !std::isfinite(p.stiffness) ||
+        !std::isfinite(p.rotor_inertia) || !std::isfinite(p.torque_limit))
+      fail("sea: spring_stiffness, rotor_inertia and motor_torque_limit must be positive and finite for every joint");
+    if (!(p.rotor_damping >= 0.0) || !(p.rotor_friction >= 0.0) || !(p.spring_damping >= 0.0) ||
+        !std::isfinite(p.rotor_damping + p.rotor_friction + p.spring_damping))
+      fail("sea: rotor_damping, rotor_friction and spring_damping must be finite values >= 0 for every joint");
+  }
   requireRate(1.0 / cfg_.servo_period, "latency.servo_period");
   requireNonNegative(cfg_.link_delay, "latency.link_delay");
   requireRate(cfg_.torque_rate, "torque_control.rate");
@@ -85,14 +94,11 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   torso_ = idOf(m_, mjOBJ_BODY, cfg_.torso, "body");
   for (const auto& j : cfg_.joints) {
     const int jid = idOf(m_, mjOBJ_JOINT, j, "joint");
-    const int rid = idOf(m_, mjOBJ_JOINT, "rotor_" + j, "rotor joint");
+    if (m_->jnt_type[jid] != mjJNT_HINGE) fail("world joint '" + j + "' must be a hinge");
     qadr_.push_back(m_->jnt_qposadr[jid]);
     dadr_.push_back(m_->jnt_dofadr[jid]);
-    rotor_qadr_.push_back(m_->jnt_qposadr[rid]);
-    rotor_dadr_.push_back(m_->jnt_dofadr[rid]);
-    act_.push_back(idOf(m_, mjOBJ_ACTUATOR, "motor_" + j, "actuator"));
-    stiffness_.push_back(m_->tendon_stiffness[idOf(m_, mjOBJ_TENDON, "spring_" + j, "tendon")]);
   }
+  for (const SeaParameters& p : cfg_.seas) sea_.emplace_back(p);
   for (const auto& l : cfg_.leds) led_site_.push_back(idOf(m_, mjOBJ_SITE, l, "site"));
   for (const auto& f : cfg_.feet) {
     foot_site_.push_back(idOf(m_, mjOBJ_SITE, f, "site"));
@@ -159,10 +165,7 @@ void Simulation::setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qv
   mj_resetData(m_, d_);
   for (int i = 0; i < m_->nq; ++i) d_->qpos[i] = qpos[i];
   for (int i = 0; i < m_->nv; ++i) d_->qvel[i] = qvel[i];
-  for (int j = 0; j < nj_; ++j) {  // unloaded springs
-    d_->qpos[rotor_qadr_[j]] = d_->qpos[qadr_[j]];
-    d_->qvel[rotor_dadr_[j]] = d_->qvel[dadr_[j]];
-  }
+  for (int j = 0; j < nj_; ++j) sea_[j].setState(d_->qpos[qadr_[j]], d_->qvel[dadr_[j]]);  // unloaded springs
   mj_forward(m_, d_);
   support_p_ = Eigen::Map<const Eigen::Vector3d>(d_->xpos + 3 * torso_);
   support_R_ = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(d_->xmat + 9 * torso_);
@@ -174,8 +177,10 @@ void Simulation::sampleSensors(double t) {
   const SensorConfig& s = cfg_.sensors;
   // joint-level sensors (the DSPs use their own joint's values at once; the central PC later)
   for (int j = 0; j < nj_; ++j) {
-    dsp_tau_sensor_[j] = stiffness_[j] * (d_->qpos[rotor_qadr_[j]] - d_->qpos[qadr_[j]]) + s.torque_bias + gauss(s.torque_noise);
-    dsp_motor_vel_[j] = d_->qvel[rotor_dadr_[j]];
+    // the torque sensor measures the spring's deflection
+    dsp_tau_sensor_[j] = sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]) + s.torque_bias +
+                         gauss(s.torque_noise);
+    dsp_motor_vel_[j] = sea_[j].velocity();
   }
   if (t >= next_joint_ - 1e-12) {
     next_joint_ += 1.0 / s.joint_rate;
@@ -189,8 +194,8 @@ void Simulation::sampleSensors(double t) {
     for (int j = 0; j < nj_; ++j) {
       msg.q[j] = d_->qpos[qadr_[j]] + gauss(s.joint_noise);
       msg.dq[j] = d_->qvel[dadr_[j]] + gauss(s.joint_velocity_noise);
-      msg.qm[j] = d_->qpos[rotor_qadr_[j]] + gauss(s.motor_noise);
-      msg.dqm[j] = d_->qvel[rotor_dadr_[j]];
+      msg.qm[j] = sea_[j].angle() + gauss(s.motor_noise);
+      msg.dqm[j] = sea_[j].velocity();
     }
     joint_q_.push(t + cfg_.link_delay, msg);
   }
@@ -318,8 +323,7 @@ void Simulation::stepOnce() {
     } else {
       tau_m = dsp_[j].update(ref, dsp_tau_sensor_[j], dsp_motor_vel_[j], dsp_command_.swing[j], dt);
     }
-    motor_cmd_[j] = tau_m;
-    d_->ctrl[act_[j]] = tau_m;
+    motor_cmd_[j] = cfg_.ideal_torque ? tau_m : sea_[j].clampTorque(tau_m);
   }
   // external wrenches: pushes and the start-up support
   double* xfrc = d_->xfrc_applied + 6 * torso_;
@@ -338,21 +342,33 @@ void Simulation::stepOnce() {
     for (int k = 0; k < 3; ++k) { xfrc[k] += f[k]; xfrc[3 + k] += tq[k]; }
   }
   const auto t0 = clock::now();
-  if (cfg_.ideal_torque) {
-    // an ideal torque source applies the reference at the joint: drive through qfrc_applied and
-    // keep the rotor on the link so the spring stays unloaded
-    for (int j = 0; j < nj_; ++j) {
-      d_->ctrl[act_[j]] = 0.0;
-      d_->qfrc_applied[dadr_[j]] = motor_cmd_[j];
-      d_->qpos[rotor_qadr_[j]] = d_->qpos[qadr_[j]];
-      d_->qvel[rotor_dadr_[j]] = d_->qvel[dadr_[j]];
-    }
-  }
-  mj_step(m_, d_);
-  timing_.physics += std::chrono::duration<double>(clock::now() - t0).count();
+  stepPhysics();
+  const auto t1 = clock::now();
+  timing_.physics += std::chrono::duration<double>(t1 - t0).count();
   sampleSensors(d_->time);
   const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
   if (p[2] < 0.3 || !std::isfinite(p[2])) fell_ = true;
+}
+
+void Simulation::stepPhysics() {
+  const double dt = m_->opt.timestep;
+  if (cfg_.ideal_torque) {
+    // an ideal torque source applies the reference at the joint; the rotor follows the link, so
+    // the spring stays unloaded
+    for (int j = 0; j < nj_; ++j) d_->qfrc_applied[dadr_[j]] = motor_cmd_[j];
+    mj_step(m_, d_);
+    for (int j = 0; j < nj_; ++j) sea_[j].setState(d_->qpos[qadr_[j]], d_->qvel[dadr_[j]]);
+    return;
+  }
+  // the springs at the start of the step act on both sides over it (MuJoCo's own treatment of a
+  // tendon spring): +τ_s on the link, −τ_s on the rotor
+  std::array<double, kMaxJoints> tau_s{};
+  for (int j = 0; j < nj_; ++j) {
+    tau_s[j] = sea_[j].springTorque(d_->qpos[qadr_[j]], d_->qvel[dadr_[j]]);
+    d_->qfrc_applied[dadr_[j]] = tau_s[j];
+  }
+  mj_step(m_, d_);
+  for (int j = 0; j < nj_; ++j) sea_[j].step(motor_cmd_[j], tau_s[j], dt);
 }
 
 void Simulation::logRow(double t) {
@@ -393,9 +409,9 @@ void Simulation::logRow(double t) {
   std::array<double, kMaxJoints> tmp{};
   for (int j = 0; j < nj_; ++j) tmp[j] = d_->qpos[qadr_[j]];
   put(9, tmp.data(), nj_);
-  for (int j = 0; j < nj_; ++j) tmp[j] = d_->qpos[rotor_qadr_[j]];
+  for (int j = 0; j < nj_; ++j) tmp[j] = sea_[j].angle();
   put(10, tmp.data(), nj_);
-  for (int j = 0; j < nj_; ++j) tmp[j] = cfg_.ideal_torque ? motor_cmd_[j] : stiffness_[j] * (d_->qpos[rotor_qadr_[j]] - d_->qpos[qadr_[j]]);
+  for (int j = 0; j < nj_; ++j) tmp[j] = cfg_.ideal_torque ? motor_cmd_[j] : sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]);
   put(11, tmp.data(), nj_);
   for (int j = 0; j < nj_; ++j) tmp[j] = command_.torque.size() == nj_ ? command_.torque[j] : 0.0;
   put(12, tmp.data(), nj_);
@@ -421,7 +437,7 @@ double Simulation::runPhysicsOnly(double duration) {
   const auto w0 = clock::now();
   const double t_end = d_->time + duration;
   const double dt = m_->opt.timestep;
-  while (d_->time < t_end - 0.5 * dt) mj_step(m_, d_);
+  while (d_->time < t_end - 0.5 * dt) stepPhysics();  // the motors hold their last torque
   return std::chrono::duration<double>(clock::now() - w0).count();
 }
 

@@ -18,6 +18,9 @@ def default_world_config() -> dict:
 def validate_world_config(cfg: dict) -> None:
     """Physical sanity, before anything runs (the C++ side checks rates and delays again)."""
     sea = cfg["sea"]
+    lengths = {key: len(v) for key, v in sea.items()}
+    if len(set(lengths.values())) != 1:
+        raise InputError(f"sea: every list needs one value per joint, got lengths {lengths}")
     for key in ("spring_stiffness", "rotor_inertia"):
         if any(not (x > 0) for x in sea[key]):
             raise InputError(f"sea.{key} must be positive for every joint, got {sea[key]}")
@@ -59,12 +62,21 @@ def validate_world_config(cfg: dict) -> None:
         raise InputError(f"model_error.torso_com_offset must be 3 finite values within 0.2 m, got {off}")
 
 
+def sea_parameters(cfg: dict) -> list:
+    """The SEA mechanics per joint (model order) from the world configuration's [sea] table."""
+    sea = cfg["sea"]
+    keys = ("spring_stiffness", "rotor_inertia", "rotor_damping", "rotor_friction", "spring_damping",
+            "motor_torque_limit")
+    return [_core.SeaParameters(*(float(sea[k][j]) for k in keys)) for j in range(len(sea["spring_stiffness"]))]
+
+
 def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0) -> _core.SimConfig:
     sc = _core.SimConfig()
     sc.joints = list(info.metadata["actuated_joints"])
     sc.leds = list(info.metadata["torso_leds"])
     sc.feet = ["lfoot", "rfoot"]
     sc.foot_geoms = ["lfoot_sphere", "rfoot_sphere"]
+    sc.seas = sea_parameters(cfg)
     lat, tc, s = cfg["latency"], cfg["torque_control"], cfg["sensors"]
     sc.servo_period = lat["servo_period"]
     sc.link_delay = lat["link_delay"]
@@ -130,7 +142,7 @@ def split_stance_pose(info, split: float, com_height_offset: float = 0.0, foot_y
 
 def initial_mujoco_state(world_xml: str, info, q_pin: np.ndarray, planarizer: bool):
     """MuJoCo qpos/qvel of the world model for a Pinocchio configuration (set by joint name;
-    rotors at their link angles). With the planarizer the base must be upright, and the carriage
+    the C++ world starts the rotors at their link angles). With the planarizer the base must be upright, and the carriage
     starts at the torso's position (the world model was built with that start height)."""
     import mujoco
 
@@ -148,7 +160,6 @@ def initial_mujoco_state(world_xml: str, info, q_pin: np.ndarray, planarizer: bo
         qpos[adr:adr + 7] = conventions.pinocchio_to_mujoco_configuration(q_pin[:7].copy())
     for name, value in zip(info.metadata["actuated_joints"], q_pin[7:]):
         put(name, value)
-        put(f"rotor_{name}", value)
     return qpos, np.zeros(m.nv)
 
 

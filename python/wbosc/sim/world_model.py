@@ -1,10 +1,11 @@
 """Build the world's MuJoCo model (MJCF text) from the robot's MJCF and a world configuration.
 
-Adds to ``models/hume/hume.xml``: series elastic actuators (a rotor DOF per joint behind a
-tendon spring, motor torque on the rotor, rotor damping and Coulomb friction/stiction through
-MuJoCo's frictionloss), the terrain, the planarizer with its sliding linkage, IMU and contact
-sensors, and the physics timestep. The reflected rotor inertia, which the controller's model
-carries as armature, becomes the rotor's own inertia behind the spring.
+Adds to ``models/hume/hume.xml``: the terrain, the planarizer with its sliding linkage, IMU and
+contact sensors, and the physics timestep. The series elastic actuators are not MuJoCo bodies:
+the world integrates each rotor behind its spring itself (``SeriesElasticActuator``, C++) and
+drives the link through ``qfrc_applied``. The reflected rotor inertia, which the controller's
+model carries as armature, is therefore removed from the link joints here: it sits behind the
+spring.
 """
 from __future__ import annotations
 
@@ -103,28 +104,14 @@ def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_bas
             pos = [float(x) for x in inertial.get("pos", "0 0 0").split()]
             inertial.set("pos", _vec(p + d for p, d in zip(pos, me["torso_com_offset"])))
 
-    # ---- SEAs: a rotor body per joint in the joint's parent body, coupled by a tendon spring
-    tendon = ET.SubElement(root, "tendon")
-    actuator = root.find("actuator")
-    if actuator is None:
-        actuator = ET.SubElement(root, "actuator")
-    for i, jname in enumerate(joints):
-        joint = next(j for j in root.iter("joint") if j.get("name") == jname)
-        child = next(b for b in root.iter("body") if joint in list(b))
-        parent = parent_of[child.get("name")]
-        joint.set("armature", "0")  # the rotor's inertia now sits behind the spring
-        rotor = ET.SubElement(parent, "body", name=f"rotor_{jname}", pos=child.get("pos", "0 0 0"))
-        ET.SubElement(rotor, "inertial", pos="0 0 0", mass="1e-6", diaginertia="1e-9 1e-9 1e-9")
-        ET.SubElement(rotor, "joint", name=f"rotor_{jname}", type="hinge", axis=joint.get("axis"),
-                      armature=_f(sea["rotor_inertia"][i]), damping=_f(sea["rotor_damping"][i]),
-                      frictionloss=_f(sea["rotor_friction"][i]))
-        spring = ET.SubElement(tendon, "fixed", name=f"spring_{jname}", stiffness=_f(sea["spring_stiffness"][i]),
-                               damping=_f(sea["spring_damping"][i]), springlength="0")
-        ET.SubElement(spring, "joint", joint=f"rotor_{jname}", coef="1")
-        ET.SubElement(spring, "joint", joint=jname, coef="-1")
-        lim = sea["motor_torque_limit"][i]
-        ET.SubElement(actuator, "motor", name=f"motor_{jname}", joint=f"rotor_{jname}", gear="1",
-                      ctrllimited="true", ctrlrange=f"{_f(-lim)} {_f(lim)}")
+    # ---- SEAs: the link joints carry no armature here; the reflected rotor inertia sits behind the
+    # spring, in the world's own SEA mechanics (cpp/include/wbosc/sim/series_elastic_actuator.hpp),
+    # which drive the links through qfrc_applied
+    for jname in joints:
+        joint = next((j for j in root.iter("joint") if j.get("name") == jname), None)
+        if joint is None:
+            raise InputError(f"the robot model has no joint named '{jname}'")
+        joint.set("armature", "0")
 
     # ---- sensors the world samples (noise, rates and delays are added by the C++ sensor models)
     sensor = ET.SubElement(root, "sensor")

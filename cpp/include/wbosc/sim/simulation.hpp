@@ -1,7 +1,7 @@
 // The simulated world and the closed loop (world side; the only part of the project that links
 // MuJoCo):
 //
-//   MuJoCo physics (SEA rotors behind tendon springs, terrain, planarizer)
+//   MuJoCo physics (links, terrain, planarizer) + SEA mechanics (rotor behind the spring, per joint)
 //     -> sensors (each with rate, noise, bias, delay; mocap occlusion and dropouts; debounced
 //        contact switches)            -> link delay -> robot software (every servo period)
 //     -> torque references            -> link delay -> joint torque controllers (DSPs, one per
@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "wbosc/actuation/joint_torque_controller.hpp"
+#include "wbosc/sim/series_elastic_actuator.hpp"
 #include "wbosc/robot_io.hpp"
 
 struct mjModel_;
@@ -50,6 +51,7 @@ struct SimConfig {
   std::vector<std::string> leds;       // torso LED sites, in the robot software's pattern order
   std::vector<std::string> feet;       // foot sites (contact switches), in the robot's order
   std::vector<std::string> foot_geoms; // foot contact geoms (truth contact forces)
+  std::vector<SeaParameters> seas;     // SEA mechanics per joint, in `joints` order
   std::string torso = "torso";
   double servo_period = 1.0 / 1500.0;
   double link_delay = 0.0002;
@@ -72,7 +74,7 @@ class Simulation {
   Simulation(const Simulation&) = delete;
   Simulation& operator=(const Simulation&) = delete;
 
-  // MuJoCo layout; rotors start at their link angles (unloaded springs).
+  // MuJoCo layout (links only); rotors start at their link angles and rates (unloaded springs).
   void setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qvel);
   void setRobot(RobotSoftware* robot) { robot_ = robot; }
   // Telemetry the robot software exposes (logged each log period); may be empty.
@@ -142,6 +144,7 @@ class Simulation {
   struct CommandMsg { JointVector torque; std::array<bool, kMaxJoints> swing; };
 
   void stepOnce();
+  void stepPhysics();  // SEA springs -> MuJoCo step -> rotors (the world's physics, also physics-only)
   void sampleSensors(double t);
   void deliver(double t);
   void logRow(double t);
@@ -153,8 +156,8 @@ class Simulation {
   mjData_* d_ = nullptr;
   RobotSoftware* robot_ = nullptr;
   int nj_ = 0, torso_ = -1, imu_gyro_adr_ = -1, imu_accel_adr_ = -1;
-  std::vector<int> qadr_, dadr_, rotor_qadr_, rotor_dadr_, act_, led_site_, foot_site_, foot_geom_, touch_adr_;
-  std::vector<double> stiffness_;
+  std::vector<int> qadr_, dadr_, led_site_, foot_site_, foot_geom_, touch_adr_;
+  std::vector<SeriesElasticActuator> sea_;
   std::vector<JointTorqueController> dsp_;
   // world-side state of sensors and links
   std::mt19937_64 rng_;
