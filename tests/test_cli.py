@@ -26,7 +26,7 @@ def test_bench_json(tmp_path):
     names = {rec["name"] for rec in records}
     assert {"model.update", "model.update.python", "model.update.mass_matrix"} <= names
     loops = {rec["name"]: rec for rec in records if "real_time_factor" in rec}
-    assert set(loops) == {"loop.stand", "loop.physics_only", "loop.stand.physics_2khz", "loop.physics_only.physics_2khz"}
+    assert set(loops) == {"loop.stand", "loop.physics_only"}
     assert all(rec["real_time_factor"] > 0 for rec in loops.values())
     assert {"wbosc.tick.dual", "wbosc.tick.single", "dynamics.floor.dual"} <= names
     for rec in records:

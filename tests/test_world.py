@@ -109,6 +109,35 @@ def test_same_seed_same_log_different_seed_differs():
     assert not np.array_equal(a["gyro_measured"], c["gyro_measured"])
 
 
+def test_physics_replay_retraces_the_closed_loop_bit_for_bit():
+    """The benchmark's physics-only reference replays the loop's motor torques with nothing else
+    running; it must do the same physics (same trajectory, so the same contacts and solver work),
+    or the ratio of the two wall times would compare different worlds."""
+    info = hume()
+    p = dict(stand.DEFAULTS)
+    q0 = stand.start_pose(info, p)
+    cfg = C.merge(W.default_world_config(), {"planarizer": {"enabled": True}})
+    push = W.validate_pushes([{"start": 0.9, "duration": 0.1, "force": [-20.0, 0.0, 0.0]}])
+    loop = W.make_simulation(cfg, info, q0, seed=1, pushes=push, support_time=p["support_time"])
+    robot = stand.make_robot(info, p, release_time=p["release_time"])
+    loop.set_stand_robot(robot)
+    loop.record_motor_torques(True)
+    loop.run(1.2)
+    torques = loop.motor_torque_record()
+    assert torques.shape == (round(1.2 * 3000), 6) and np.abs(torques).max() > 1.0
+    replay = W.make_simulation(cfg, info, q0, seed=1, pushes=push, support_time=p["support_time"])
+    replay.run_physics_replay(torques)
+    assert replay.time == loop.time
+    assert np.array_equal(replay.qpos, loop.qpos) and np.array_equal(replay.qvel, loop.qvel)
+    assert np.array_equal(replay.rotor_angles, loop.rotor_angles)
+    # and it is a real check: other torques give another trajectory
+    other = W.make_simulation(cfg, info, q0, seed=1, pushes=push, support_time=p["support_time"])
+    other.run_physics_replay(torques * 0.99)
+    assert not np.allclose(other.qpos, loop.qpos, atol=1e-6)
+    with pytest.raises(ValueError, match="one column per joint"):
+        other.run_physics_replay(torques[:, :5])
+
+
 @pytest.mark.parametrize("override, words", [
     ({"terrain": {"type": "lava"}}, "terrain.type 'lava'"),
     ({"sea": {"spring_stiffness": [-1.0, 450, 455, 440, 360, 415]}}, "sea.spring_stiffness"),

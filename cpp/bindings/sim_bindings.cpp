@@ -297,8 +297,27 @@ void bindSim(nb::module_& mod) {
       .def("set_recording_robot", [](s::Simulation& sim, RecordingRobot& robot) { sim.setRobot(&robot); }, "robot"_a,
            nb::keep_alive<1, 2>())
       .def("run", &s::Simulation::run, "duration"_a, nb::call_guard<nb::gil_scoped_release>())
-      .def("run_physics_only", &s::Simulation::runPhysicsOnly, "duration"_a, nb::call_guard<nb::gil_scoped_release>())
+      .def("record_motor_torques", &s::Simulation::recordMotorTorques, "on"_a)
+      .def("motor_torque_record",
+           [](const s::Simulation& sim) {
+             const auto& r = sim.motorTorqueRecord();
+             const Eigen::Index n = sim.numJoints(), rows = static_cast<Eigen::Index>(r.size()) / n;
+             return RowMatrix(Eigen::Map<const RowMatrix>(r.data(), rows, n));
+           })
+      .def(
+          "run_physics_replay",
+          [](s::Simulation& sim, const RowMatrix& torques) {
+            if (torques.cols() != sim.numJoints())
+              throw std::invalid_argument("physics replay: the record needs one column per joint");
+            std::vector<double> flat(torques.data(), torques.data() + torques.size());
+            nb::gil_scoped_release release;
+            return sim.runPhysicsReplay(flat);
+          },
+          "motor_torques"_a)
       .def_prop_ro("time", &s::Simulation::time)
+      .def_prop_ro("qpos", &s::Simulation::qpos)
+      .def_prop_ro("qvel", &s::Simulation::qvel)
+      .def_prop_ro("rotor_angles", &s::Simulation::rotorAngles)
       .def_prop_ro("fell", &s::Simulation::fell)
       .def_prop_ro("timing",
                    [](const s::Simulation& sim) {

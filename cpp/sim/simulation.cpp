@@ -157,6 +157,13 @@ Simulation::~Simulation() {
 void Simulation::addChannel(const std::string& name, int width) { log_.push_back({name, width, {}}); }
 
 double Simulation::time() const { return d_->time; }
+Eigen::VectorXd Simulation::qpos() const { return Eigen::Map<const Eigen::VectorXd>(d_->qpos, m_->nq); }
+Eigen::VectorXd Simulation::qvel() const { return Eigen::Map<const Eigen::VectorXd>(d_->qvel, m_->nv); }
+Eigen::VectorXd Simulation::rotorAngles() const {
+  Eigen::VectorXd out(nj_);
+  for (int j = 0; j < nj_; ++j) out[j] = sea_[static_cast<std::size_t>(j)].angle();
+  return out;
+}
 
 void Simulation::setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qvel) {
   if (qpos.size() != m_->nq || qvel.size() != m_->nv)
@@ -191,6 +198,8 @@ void Simulation::sampleSensors(double t) {
     msg.qm.resize(nj_);
     msg.dqm.resize(nj_);
     msg.tau = dsp_tau_sensor_;
+    // true values here; the encoders' white noise is drawn when the message is delivered (a
+    // message overtaken in the queue by a newer one is never read, so it needs no noise)
     for (int j = 0; j < nj_; ++j) {
       msg.q[j] = d_->qpos[qadr_[j]] + gauss(s.joint_noise);
       msg.dq[j] = d_->qvel[dadr_[j]] + gauss(s.joint_velocity_noise);
@@ -249,6 +258,7 @@ void Simulation::sampleSensors(double t) {
 void Simulation::deliver(double t) {
   JointMsg jm;
   if (joint_q_.pop(t, jm)) {
+    const SensorConfig& s = cfg_.sensors;
     readings_.joint_stamp = jm.stamp;
     readings_.joint_position = jm.q;
     readings_.joint_velocity = jm.dq;
@@ -325,7 +335,18 @@ void Simulation::stepOnce() {
     }
     motor_cmd_[j] = cfg_.ideal_torque ? tau_m : sea_[j].clampTorque(tau_m);
   }
-  // external wrenches: pushes and the start-up support
+  applyExternalWrenches(t);
+  if (record_torques_) torque_record_.insert(torque_record_.end(), motor_cmd_.data(), motor_cmd_.data() + nj_);
+  const auto t0 = clock::now();
+  stepPhysics();
+  const auto t1 = clock::now();
+  timing_.physics += std::chrono::duration<double>(t1 - t0).count();
+  sampleSensors(d_->time);
+  const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
+  if (p[2] < 0.3 || !std::isfinite(p[2])) fell_ = true;
+}
+
+void Simulation::applyExternalWrenches(double t) {
   double* xfrc = d_->xfrc_applied + 6 * torso_;
   for (int k = 0; k < 6; ++k) xfrc[k] = 0.0;
   for (const auto& p : cfg_.pushes)
@@ -341,13 +362,6 @@ void Simulation::stepOnce() {
     const Eigen::Vector3d tq = 2000.0 * err.angle() * err.axis() - 100.0 * Eigen::Vector3d(vel[0], vel[1], vel[2]);
     for (int k = 0; k < 3; ++k) { xfrc[k] += f[k]; xfrc[3 + k] += tq[k]; }
   }
-  const auto t0 = clock::now();
-  stepPhysics();
-  const auto t1 = clock::now();
-  timing_.physics += std::chrono::duration<double>(t1 - t0).count();
-  sampleSensors(d_->time);
-  const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
-  if (p[2] < 0.3 || !std::isfinite(p[2])) fell_ = true;
 }
 
 void Simulation::stepPhysics() {
@@ -432,12 +446,19 @@ void Simulation::logRow(double t) {
   if (telemetry_size_ > 0) put(21, telemetry_, telemetry_size_);
 }
 
-double Simulation::runPhysicsOnly(double duration) {
+double Simulation::runPhysicsReplay(const std::vector<double>& motor_torques) {
+  if (motor_torques.size() % static_cast<std::size_t>(nj_) != 0)
+    fail("physics replay: the record needs " + std::to_string(nj_) + " motor torques per physics step");
+  for (double x : motor_torques)
+    if (!std::isfinite(x)) fail("physics replay: the record holds a non-finite torque");
   using clock = std::chrono::steady_clock;
   const auto w0 = clock::now();
-  const double t_end = d_->time + duration;
-  const double dt = m_->opt.timestep;
-  while (d_->time < t_end - 0.5 * dt) stepPhysics();  // the motors hold their last torque
+  const std::size_t steps = motor_torques.size() / static_cast<std::size_t>(nj_);
+  for (std::size_t k = 0; k < steps; ++k) {
+    for (int j = 0; j < nj_; ++j) motor_cmd_[j] = motor_torques[k * static_cast<std::size_t>(nj_) + static_cast<std::size_t>(j)];
+    applyExternalWrenches(d_->time);
+    stepPhysics();
+  }
   return std::chrono::duration<double>(clock::now() - w0).count();
 }
 
@@ -450,6 +471,8 @@ void Simulation::run(double duration) {
   const int rows = static_cast<int>(std::ceil(duration * cfg_.log_rate)) + 2;
   for (auto& ch : log_) ch.data.reserve(ch.data.size() + static_cast<std::size_t>(rows * ch.width));
   const double dt = m_->opt.timestep;
+  if (record_torques_)
+    torque_record_.reserve(torque_record_.size() + static_cast<std::size_t>((std::ceil(duration / dt) + 2) * nj_));
   while (d_->time < t_end - 0.5 * dt && !fell_) {
     if (d_->time >= next_log_ - 1e-12) {
       next_log_ += 1.0 / cfg_.log_rate;

@@ -89,38 +89,30 @@ def bench_ticks(samples: int) -> list[dict]:
 # The world's default physics step is 1/3000 s, so that the 0.2 ms link delays and the 1.5 kHz servo
 # tick resolve to whole steps. The alternative the project could choose for speed: 2 kHz physics
 # and DSPs (delays then round up to whole 0.5 ms steps), measured beside it in the same run.
-LOOP_VARIANTS = {"": None, ".physics_2khz": {"physics": {"timestep": 0.0005}, "torque_control": {"rate": 2000.0}}}
-
-
 def bench_loop(duration: float = 5.0, repeats: int = 3) -> list[dict]:
     """Closed-loop real-time factor of `stand` (full pipeline) and of the same world stepping
-    with no robot software, in the same run; medians over `repeats` runs."""
+    with no robot software, in the same run; medians over `repeats` runs. The physics-only
+    reference replays each loop's motor torques (Simulation.run_physics_replay), so it retraces
+    the same trajectory: the same contacts and the same solver work."""
     from .experiments import stand
-    from .sim import world as world_mod
 
-    records = []
-    for suffix, world in LOOP_VARIANTS.items():
-        full, physics, shares = [], [], []
-        for r in range(repeats):
-            log, timing, fell, cfg = stand.simulate(seed=r, duration=duration, world=world)
-            full.append(timing["sim_time"] / timing["wall"])
-            shares.append((timing["physics"] / timing["wall"], timing["robot"] / timing["wall"],
-                           timing["logging"] / timing["wall"]))
-            info = hume()
-            q0 = stand.start_pose(info, stand.DEFAULTS)
-            sim = world_mod.make_simulation(cfg, info, q0, seed=r, support_time=duration)
-            physics.append(duration / sim.run_physics_only(duration))
-        share = np.median(np.array(shares), axis=0)
-        step = cfg["physics"]["timestep"]
-        records.append({"name": f"loop.stand{suffix}", "real_time_factor": float(np.median(full)),
-                        "build_type": _core.build_type, "share_physics": float(share[0]),
-                        "share_robot_software": float(share[1]), "share_logging": float(share[2]),
-                        "duration_s": duration, "repeats": repeats, "physics_timestep_s": step,
-                        "ratio_to_physics_only": float(np.median(full) / np.median(physics))})
-        records.append({"name": f"loop.physics_only{suffix}", "real_time_factor": float(np.median(physics)),
-                        "build_type": _core.build_type, "duration_s": duration, "repeats": repeats,
-                        "physics_timestep_s": step})
-    return records
+    full, physics, shares = [], [], []
+    for r in range(repeats):
+        log, timing, fell, cfg = stand.simulate(seed=r, duration=duration, physics_reference=True)
+        full.append(timing["sim_time"] / timing["wall"])
+        shares.append((timing["physics"] / timing["wall"], timing["robot"] / timing["wall"],
+                       timing["logging"] / timing["wall"]))
+        physics.append(timing["sim_time"] / timing["physics_only_wall"])
+    share = np.median(np.array(shares), axis=0)
+    step = cfg["physics"]["timestep"]
+    return [{"name": "loop.stand", "real_time_factor": float(np.median(full)),
+             "build_type": _core.build_type, "share_physics": float(share[0]),
+             "share_robot_software": float(share[1]), "share_logging": float(share[2]),
+             "duration_s": duration, "repeats": repeats, "physics_timestep_s": step,
+             "ratio_to_physics_only": float(np.median(full) / np.median(physics))},
+            {"name": "loop.physics_only", "real_time_factor": float(np.median(physics)),
+             "build_type": _core.build_type, "duration_s": duration, "repeats": repeats,
+             "physics_timestep_s": step}]
 
 
 def bench_estimator(samples: int) -> list[dict]:

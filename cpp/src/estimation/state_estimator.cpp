@@ -66,38 +66,38 @@ Eigen::Matrix3d StateEstimator::propagate(Eigen::Matrix3d R, double from, double
 }
 
 // Regularised affine fit (eqs. 52-57): θ = (x, vec(A)) minimising Σ |y_i − x − A z_i|² over the
-// LEDs in `use` plus λ |vec(A) − vec(prior)|². Normal equations solved with a fixed-size LDLT.
+// LEDs in `use` plus λ |vec(A) − vec(prior)|². The problem separates by rows of A: row r of the
+// LEDs, y_i[r] = x[r] + A_r z_i, with the same regressor w_i = (1, z_i) for every row, and the
+// regulariser is a sum over rows as well. So eq. 57's 12×12 normal equations are the Kronecker
+// product of one 4×4 system N = Σ w_i w_iᵀ + λ diag(0, 1, 1, 1) with I₃: one 4×4 LDLT solves
+// the three rows at once (same solution, a tenth of the work).
 bool StateEstimator::fit(const Eigen::Vector3d* leds, const std::array<bool, kMaxLeds>& use, int n,
                          const Eigen::Matrix3d* prior, Eigen::Vector3d& x, Eigen::Matrix3d& A) const noexcept {
-  using Mat12 = Eigen::Matrix<double, 12, 12>;
-  using Vec12 = Eigen::Matrix<double, 12, 1>;
-  Mat12 M = Mat12::Zero();
-  Vec12 rhs = Vec12::Zero();
+  Eigen::Matrix4d N = Eigen::Matrix4d::Zero();
+  Eigen::Matrix<double, 4, 3> rhs = Eigen::Matrix<double, 4, 3>::Zero();  // column r: row r of the LEDs
   int count = 0;
   for (int i = 0; i < n; ++i) {
     if (!use[static_cast<std::size_t>(i)]) continue;
     ++count;
-    const Eigen::Vector3d& z = z_[static_cast<std::size_t>(i)];
-    Eigen::Matrix<double, 3, 12> Ri = Eigen::Matrix<double, 3, 12>::Zero();  // [I3, e_x zᵀ, e_y zᵀ, e_z zᵀ]
-    Ri.leftCols<3>().setIdentity();
-    for (int r = 0; r < 3; ++r) Ri.block<1, 3>(r, 3 + 3 * r) = z.transpose();
-    M.noalias() += Ri.transpose() * Ri;
-    rhs.noalias() += Ri.transpose() * leds[i];
+    Eigen::Vector4d w;
+    w << 1.0, z_[static_cast<std::size_t>(i)];
+    N.noalias() += w * w.transpose();
+    rhs.noalias() += w * leds[i].transpose();
   }
   if (count < 3) return false;
   if (prior && opt_.lambda > 0.0) {
-    M.bottomRightCorner<9, 9>().diagonal().array() += opt_.lambda;
-    for (int r = 0; r < 3; ++r) rhs.segment<3>(3 + 3 * r) += opt_.lambda * prior->row(r).transpose();
+    N.bottomRightCorner<3, 3>().diagonal().array() += opt_.lambda;
+    rhs.bottomRows<3>().noalias() += opt_.lambda * prior->transpose();
   }
-  Eigen::LDLT<Mat12> ldlt(M);
+  Eigen::LDLT<Eigen::Matrix4d> ldlt(N);
   if (ldlt.info() != Eigen::Success) return false;
   // singular (λ = 0 with coplanar or too few LEDs): the smallest pivot vanishes
   const auto d = ldlt.vectorD();
   if (!(d.minCoeff() > 1e-12 * std::max(d.maxCoeff(), 1e-12))) return false;
-  const Vec12 theta = ldlt.solve(rhs);
+  const Eigen::Matrix<double, 4, 3> theta = ldlt.solve(rhs);
   if (!theta.allFinite()) return false;
-  x = theta.head<3>();
-  for (int r = 0; r < 3; ++r) A.row(r) = theta.segment<3>(3 + 3 * r).transpose();
+  x = theta.row(0).transpose();
+  A = theta.bottomRows<3>().transpose();
   return true;
 }
 

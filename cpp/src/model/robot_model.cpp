@@ -223,8 +223,27 @@ void RobotModel::computeNonlinearEffects() noexcept {
   // Generalized gravity is the gradient of the potential M_total g z_com: g = Jcomᵀ (−M_total g⃗).
   // Exact for any tree, and free given the CoM Jacobian from computeKinematics() (one RNEA saved).
   m.g.noalias() = m.Jcom.transpose() * (-m.total_mass * m.model.gravity.linear());
-  pin::nonLinearEffects(m.model, m.data, m.q, m.v);
-  m.b = m.data.nle - m.g;
+  // Coriolis/centrifugal b = RNEA(q, v, q̈ = 0) without gravity. computeKinematics() already ran
+  // RNEA's forward pass (forwardKinematics to second order with q̈ = 0 gives each body's velocity
+  // v_i and bias acceleration a_i) and filled the joint Jacobians, so only the backward pass is
+  // left: body forces f_i = I_i a_i + v_i ×* I_i v_i in the world frame, summed over subtrees,
+  // projected on each joint's world-frame motion subspace (b_k = J_kᵀ Σ f). Same b as
+  // pin::nonLinearEffects − g, without repeating the forward pass (test_model_crosscheck).
+  const int nj = static_cast<int>(m.model.njoints);
+  for (int i = 1; i < nj; ++i) {
+    const pin::Inertia& I = m.model.inertias[static_cast<std::size_t>(i)];
+    const pin::Motion& vi = m.data.v[static_cast<std::size_t>(i)];
+    const pin::Force f = I * m.data.a[static_cast<std::size_t>(i)] + vi.cross(I * vi);
+    m.data.of[static_cast<std::size_t>(i)] = m.data.oMi[static_cast<std::size_t>(i)].act(f);
+  }
+  for (int i = nj - 1; i >= 1; --i) {
+    const auto& joint = m.model.joints[static_cast<std::size_t>(i)];
+    const pin::Force& fi = m.data.of[static_cast<std::size_t>(i)];
+    for (int c = joint.idx_v(); c < joint.idx_v() + joint.nv(); ++c)
+      m.b[c] = m.data.J.col(c).dot(fi.toVector());
+    const pin::JointIndex parent = m.model.parents[static_cast<std::size_t>(i)];
+    if (parent > 0) m.data.of[parent] += fi;
+  }
 }
 
 void RobotModel::computeInverse() noexcept {

@@ -63,8 +63,10 @@ def start_pose(info, p):
 
 
 def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dict | None = None,
-             params: dict | None = None, quiet: bool = True):
-    """Run the closed loop; returns (log dict, timing dict, fell, cfg)."""
+             params: dict | None = None, quiet: bool = True, physics_reference: bool = False):
+    """Run the closed loop; returns (log dict, timing dict, fell, cfg). With `physics_reference`,
+    the timing also has `physics_only_wall`: the wall time of the same world replaying the loop's
+    motor torques with no sensors, DSPs, robot software or logging (the benchmark's reference)."""
     p = dict(DEFAULTS, **(params or {}))
     duration = p["duration"] if duration is None else float(duration)
     if not np.isfinite(duration) or duration <= 0:
@@ -83,12 +85,17 @@ def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dic
                                     truth_to_robot=p["state"] == "truth")
     robot = make_robot(info, p, release_time=p["release_time"])
     sim.set_stand_robot(robot)
+    sim.record_motor_torques(physics_reference)
     run_with_progress(sim, duration, quiet)
+    timing = sim.timing
+    if physics_reference:
+        replay = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=p["support_time"])
+        timing["physics_only_wall"] = replay.run_physics_replay(sim.motor_torque_record())
     log = sim.log()
     tele = log.pop("telemetry")
     for i, name in enumerate(_core.StandBehavior.telemetry_names):
         log[f"robot_{name}"] = tele[:, i]
-    return log, sim.timing, sim.fell, cfg
+    return log, timing, sim.fell, cfg
 
 
 def metrics_from_log(log, timing, fell, support_time):

@@ -89,10 +89,20 @@ class Simulation {
   void run(double duration);
 
   // Benchmark reference: the same world stepping with nothing else (no sensors, DSPs, robot
-  // software or logging); returns the wall time in seconds.
-  double runPhysicsOnly(double duration);
+  // software or logging). With `recordMotorTorques(true)` before run(), run() keeps the motor
+  // torque of every physics step; runPhysicsReplay() on a second Simulation built from the same
+  // model, configuration and start state then steps only the physics (SEAs, MuJoCo, pushes and
+  // start-up support) under those torques. The physics is deterministic, so the replay retraces
+  // the closed loop's trajectory bit for bit (tested) and the two wall times compare like with
+  // like. Returns the wall time in seconds; throws if the record does not fit this world.
+  void recordMotorTorques(bool on) { record_torques_ = on; }
+  const std::vector<double>& motorTorqueRecord() const { return torque_record_; }
+  double runPhysicsReplay(const std::vector<double>& motor_torques);
 
   double time() const;
+  Eigen::VectorXd qpos() const;          // MuJoCo's state (links only)
+  Eigen::VectorXd qvel() const;
+  Eigen::VectorXd rotorAngles() const;   // SEA rotor angles, joint order
   int numJoints() const { return nj_; }
   bool fell() const { return fell_; }
   const SimConfig& config() const { return cfg_; }
@@ -145,6 +155,7 @@ class Simulation {
 
   void stepOnce();
   void stepPhysics();  // SEA springs -> MuJoCo step -> rotors (the world's physics, also physics-only)
+  void applyExternalWrenches(double t);  // pushes and the start-up support on the torso
   void sampleSensors(double t);
   void deliver(double t);
   void logRow(double t);
@@ -183,6 +194,8 @@ class Simulation {
   const double* telemetry_ = nullptr;
   int telemetry_size_ = 0;
   bool fell_ = false;
+  bool record_torques_ = false;
+  std::vector<double> torque_record_;  // nj per physics step, when recording
   Timing timing_;
   std::vector<Channel> log_;
 };
