@@ -53,7 +53,13 @@ void StateEstimator::addGyro(double stamp, const Eigen::Vector3d& w) noexcept {
 // (t_{j−1}, t_j]); exact rotation composition.
 Eigen::Matrix3d StateEstimator::propagate(Eigen::Matrix3d R, double from, double to) const noexcept {
   double t_prev = from;
-  for (int k = gyro_count_; k >= 1; --k) {
+  // the first sample after `from`: scan back from the newest (the window is a few samples; the
+  // history holds up to a second of them)
+  int first = 0;
+  while (first < gyro_count_ &&
+         gyro_t_[static_cast<std::size_t>((gyro_head_ - 1 - first + kHistory) % kHistory)] > from)
+    ++first;
+  for (int k = first; k >= 1; --k) {
     const int idx = (gyro_head_ - k + kHistory) % kHistory;
     const double t = gyro_t_[static_cast<std::size_t>(idx)];
     if (t <= from) continue;
