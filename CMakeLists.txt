@@ -86,7 +86,9 @@ add_library(wbosc_mujoco SHARED IMPORTED)
 set_target_properties(wbosc_mujoco PROPERTIES IMPORTED_LOCATION "${WBOSC_MUJOCO_LIB}"
   INTERFACE_INCLUDE_DIRECTORIES "${WBOSC_MUJOCO_DIR}/include")
 add_library(wbosc_sim SHARED cpp/sim/simulation.cpp)
-target_link_libraries(wbosc_sim PUBLIC wbosc PRIVATE wbosc_mujoco)
+# Boost (headers only, from cmeel-boost, which pin depends on): the sensors' normal draws
+find_package(Boost REQUIRED CONFIG)
+target_link_libraries(wbosc_sim PUBLIC wbosc PRIVATE wbosc_mujoco Boost::headers)
 target_compile_options(wbosc_sim PRIVATE -Wall -Wextra -fno-semantic-interposition)
 set_target_properties(wbosc_sim PROPERTIES INSTALL_RPATH "$ORIGIN;$ORIGIN/../../cmeel.prefix/lib;$ORIGIN/../../mujoco"
   BUILD_RPATH "${WBOSC_CMEEL_PREFIX}/lib;${WBOSC_MUJOCO_DIR}")

@@ -65,11 +65,16 @@ def test_terrain_crossing_in_the_ideal_world():
 
 def test_terrain_crossing_in_the_realistic_world():
     """The realistic world (SEAs, latency, noise, estimator) steps up onto the platform and off it
-    (seed 0; docs/experiments.md reports 17 of 20 seeds crossing in 25 s)."""
+    on most seeds. Its success rate is about 70 % (docs/experiments.md: 20-seed and 60-seed
+    counts), so one seed is a coin toss against any change of the noise realisation; at least 6 of
+    12 seeds must cross and stand (P ≈ 0.96 at a 70 % rate; a regression to 30 % fails it with
+    P ≈ 0.9)."""
     params = balance.terrain_params()
-    log, timing, fell, steps = balance.simulate("realistic", seed=0, duration=14.0, params=params)
-    c = balance.crossing(log)
-    assert not fell and c["crossed_platform"]
+    crossed = []
+    for seed in range(12):
+        log, timing, fell, steps = balance.simulate("realistic", seed=seed, duration=14.0, params=params)
+        crossed.append(not fell and balance.crossing(log)["crossed_platform"])
+    assert sum(crossed) >= 6, crossed
 
 
 def test_realistic_world_balances():

@@ -159,7 +159,7 @@ class Simulation {
   void sampleSensors(double t);
   void deliver(double t);
   void logRow(double t);
-  double gauss(double std) { return std * normal_(rng_); }
+  double gauss(double std);  // std · N(0, 1) from the world's generator
   void addChannel(const std::string& name, int width);
 
   SimConfig cfg_;
@@ -172,7 +172,6 @@ class Simulation {
   std::vector<JointTorqueController> dsp_;
   // world-side state of sensors and links
   std::mt19937_64 rng_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   DelayQueue<JointMsg> joint_q_;
   DelayQueue<ImuMsg> imu_q_;
