@@ -37,6 +37,25 @@ def test_closest_quaternion_is_proper_and_matches_svd_polar(rng):
         assert np.allclose(Rq, polar, atol=1e-9)
 
 
+def test_closest_quaternion_power_iteration_matches_the_eigen_solver(rng):
+    """With a guess (the previous frame), the estimator finds K's top eigenvector by shifted power
+    iteration and certifies it; it must agree with the eigen-solver to rounding, from near and far
+    guesses, and a guess it cannot certify falls back to the eigen-solver."""
+    worst = 0.0
+    for _ in range(200):
+        R = rot(rng, 2.0)
+        A = R + rng.normal(0, 0.05, (3, 3))
+        ref = ST.StateEstimator.closest_quaternion(A)
+        for g in (ref + rng.normal(0, 1e-3, 4), rng.normal(0, 1, 4)):  # near (a frame apart), random
+            q = ST.StateEstimator.closest_quaternion(A, g / np.linalg.norm(g))
+            worst = max(worst, min(np.linalg.norm(q - ref), np.linalg.norm(q + ref)))
+    assert worst < 1e-10
+    # a guess orthogonal to the answer: power iteration cannot leave it; the certificate fails
+    ref = ST.StateEstimator.closest_quaternion(np.eye(3))
+    q = ST.StateEstimator.closest_quaternion(np.eye(3), np.array([1.0, 0.0, 0.0, 0.0]))
+    assert min(np.linalg.norm(q - ref), np.linalg.norm(q + ref)) < 1e-12
+
+
 def test_exact_recovery_with_any_three_or_more_leds(pattern, rng):
     """Noise-free LEDs and gyro: a full first frame (λ = 0: no prior needed) and then frames with
     any 3..7 visible LEDs while the body rotates at a constant rate recover the pose to 1e-9."""

@@ -1,12 +1,14 @@
 // Python bindings of the world side (Simulation) and of the robot software run inside it.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -166,8 +168,13 @@ void bindSim(nb::module_& mod) {
           },
           "stamp"_a, "leds"_a, "visible"_a)
       .def_static("closest_quaternion",
-                  [](const Eigen::Matrix3d& a) { return Eigen::Vector4d(StateEstimator::closestQuaternion(a).coeffs()); },
-                  "Closest-fit quaternion (x, y, z, w) of a 3x3 matrix (Bar-Itzhack).")
+                  [](const Eigen::Matrix3d& a, std::optional<Eigen::Vector4d> guess) {
+                    if (!guess) return Eigen::Vector4d(StateEstimator::closestQuaternion(a).coeffs());
+                    const Eigen::Quaterniond g((*guess)[3], (*guess)[0], (*guess)[1], (*guess)[2]);
+                    return Eigen::Vector4d(StateEstimator::closestQuaternion(a, &g).coeffs());
+                  },
+                  "a"_a, "guess"_a = nb::none(),
+                  "Closest-fit quaternion (x, y, z, w) of a 3x3 matrix (Bar-Itzhack); guess (x, y, z, w): power-iteration path.")
       .def_prop_ro("rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.rotation()); })
       .def_prop_ro("gyro_only_rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.gyroOnlyRotation()); })
       .def_prop_ro("mocap_only_rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.mocapOnlyRotation()); })

@@ -124,14 +124,19 @@ Status WboscController::compute(const RobotModel& model) noexcept {
     // relative to it, so that what the levels above consumed counts as zero (not rescaled).
     L.GpPhi.noalias() = L.G * phi_pinv;
     const double scale = L.GpPhi.cwiseProduct(L.G).sum();
-    L.Gp.noalias() = L.G * P_;          // G_{l|p}
-    L.GpPhi.noalias() = L.Gp * phi_pinv;
+    if (l == 0) {
+      L.Gp = L.G;                       // the first level: P = I, and G Φ⁺ is already there
+    } else {
+      L.Gp.noalias() = L.G * P_;        // G_{l|p}
+      L.GpPhi.noalias() = L.Gp * phi_pinv;
+    }
     L.M.noalias() = L.GpPhi * L.Gp.transpose();
     const int rank = L.lambda.compute(L.M, options_.task_tolerance, scale);
     if (rank < 0) return fail(Status::kFactorizationFailed);
     level_reports_[l].rank = rank;
     L.F.noalias() += L.lambda.pinv() * L.r;              // F = Λ*(u − a − G τ_prev) + f
     tau_task_.noalias() += L.GpPhi.transpose() * L.F;     // τ_l = J*_{l|p}ᵀ F, J*_{l|p} = G_{l|p} Φ⁺
+    if (l + 1 == levels_.size()) break;                     // no level below needs P_l
     L.lambda_Gp.noalias() = L.lambda.pinv() * L.Gp;
     P_.noalias() -= L.GpPhi.transpose() * L.lambda_Gp;    // P_l = P_{l−1} − Φ⁺ G_{l|p}ᵀ Λ* G_{l|p}
   }

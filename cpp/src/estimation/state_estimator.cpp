@@ -107,7 +107,7 @@ bool StateEstimator::fit(const Eigen::Vector3d* leds, const std::array<bool, kMa
   return true;
 }
 
-Eigen::Quaterniond StateEstimator::closestQuaternion(const Eigen::Matrix3d& a) noexcept {
+Eigen::Quaterniond StateEstimator::closestQuaternion(const Eigen::Matrix3d& a, const Eigen::Quaterniond* guess) noexcept {
   // Maximise tr(Aᵀ R(q)) over unit q = (w, x, y, z): the quadratic form qᵀ K q below
   // (Bar-Itzhack 2000); its top eigenvector is the closest-fit quaternion, and R(q) the rotation
   // closest to A in the Frobenius norm.
@@ -116,6 +116,28 @@ Eigen::Quaterniond StateEstimator::closestQuaternion(const Eigen::Matrix3d& a) n
       a(2, 1) - a(1, 2), a(0, 0) - a(1, 1) - a(2, 2), a(0, 1) + a(1, 0), a(0, 2) + a(2, 0),
       a(0, 2) - a(2, 0), a(0, 1) + a(1, 0), -a(0, 0) + a(1, 1) - a(2, 2), a(1, 2) + a(2, 1),
       a(1, 0) - a(0, 1), a(0, 2) + a(2, 0), a(1, 2) + a(2, 1), -a(0, 0) - a(1, 1) + a(2, 2);
+  const double k_norm = K.norm();
+  if (guess && k_norm > 0.0 && std::isfinite(k_norm) && guess->coeffs().allFinite() && guess->norm() > 0.5) {
+    // For A = s R the eigenvalues of K are 3s, −s, −s, −s (trace 0); shifted by σ = |A|/√3 (= s)
+    // the others nearly vanish against the top one, so each product gains orders of magnitude.
+    const double sigma = a.norm() / std::sqrt(3.0);
+    Eigen::Vector4d q(guess->w(), guess->x(), guess->y(), guess->z());
+    q.normalize();
+    for (int it = 0; it < 12; ++it) {
+      Eigen::Vector4d next = K * q + sigma * q;
+      const double n = next.norm();
+      if (!(n > 0.0)) break;
+      next /= n;
+      const double change = (next - q).norm();
+      q = next;
+      if (change < 1e-15) break;
+    }
+    const Eigen::Vector4d Kq = K * q;
+    const double lambda = q.dot(Kq);
+    // an eigenvalue above |K|_F/√2 is the largest (any other μ has μ² ≤ |K|² − λ² < λ²)
+    if ((Kq - lambda * q).norm() <= 1e-12 * k_norm && lambda > k_norm / std::sqrt(2.0))
+      return Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+  }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(K);
   const Eigen::Vector4d q = eig.eigenvectors().col(3);
   Eigen::Quaterniond out(q[0], q[1], q[2], q[3]);
@@ -158,12 +180,14 @@ unsigned StateEstimator::addMocap(double stamp, const Eigen::Vector3d* leds, con
     st |= es::kOutlierRemoved;
     if (!fit(leds, use, n, have_prior ? &prior : nullptr, x, A)) return st | es::kUnobservable;
   }
-  const Eigen::Matrix3d R = closestQuaternion(A).toRotationMatrix();
+  const Eigen::Quaterniond q_prior(initialized_ ? prior : R_frame_);
+  const Eigen::Quaterniond q_fit = closestQuaternion(A, initialized_ ? &q_prior : nullptr);
+  const Eigen::Matrix3d R = q_fit.toRotationMatrix();
   if (!R.allFinite() || !x.allFinite()) return st | es::kUnobservable;
   // the mocap-only baseline: an unregularised fit when it is well posed, held until the next frame
   Eigen::Vector3d x0;
   Eigen::Matrix3d A0;
-  R_mocap_ = fit(leds, use, n, nullptr, x0, A0) ? closestQuaternion(A0).toRotationMatrix() : R;
+  R_mocap_ = fit(leds, use, n, nullptr, x0, A0) ? closestQuaternion(A0, &q_fit).toRotationMatrix() : R;
   if (!initialized_) R_gyro_ = propagate(R, stamp, gyro_last_ > stamp ? gyro_last_ : stamp);
   prev_frame_stamp_ = frame_stamp_;
   x_prev_frame_ = x_frame_;

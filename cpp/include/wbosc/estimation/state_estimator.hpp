@@ -72,8 +72,12 @@ class StateEstimator {
   void addGyro(double stamp, const Eigen::Vector3d& omega_body) noexcept;
   // Returns status bits (estimator_status). leds/visible have `n` entries in pattern order.
   unsigned addMocap(double stamp, const Eigen::Vector3d* leds, const bool* visible, int n) noexcept;
-  // Closest rotation to a 3x3 matrix through the closest-fit quaternion (Bar-Itzhack).
-  static Eigen::Quaterniond closestQuaternion(const Eigen::Matrix3d& a) noexcept;
+  // Closest rotation to a 3x3 matrix through the closest-fit quaternion (Bar-Itzhack): the top
+  // eigenvector of a symmetric 4x4 matrix K(a). With a guess (the previous frame's orientation),
+  // shifted power iteration finds it in a few matrix-vector products and certifies it (small
+  // residual, and an eigenvalue above |K|/√2, which only the top one can have); otherwise, or
+  // without a guess, the eigen-solver decides (10x the cost).
+  static Eigen::Quaterniond closestQuaternion(const Eigen::Matrix3d& a, const Eigen::Quaterniond* guess = nullptr) noexcept;
 
   bool initialized() const { return initialized_; }
   const Eigen::Matrix3d& rotation() const { return R_now_; }
