@@ -86,16 +86,20 @@ def bench_ticks(samples: int) -> list[dict]:
     return records
 
 
-# The world's default physics step is 1/3000 s, so that the 0.2 ms link delays and the 1.5 kHz servo
-# tick resolve to whole steps. The alternative the project could choose for speed: 2 kHz physics
-# and DSPs (delays then round up to whole 0.5 ms steps), measured beside it in the same run.
-def bench_loop(duration: float = 5.0, repeats: int = 3) -> list[dict]:
+# The world's default physics step is 1/3000 s, so that the 1.5 kHz servo tick is a whole number of
+# steps and the 0.2 ms link delays resolve as the paper's EtherCAT cycle does (docs/benchmarks.md).
+def bench_loop(duration: float = 5.0, repeats: int = 5) -> list[dict]:
     """Closed-loop real-time factor of `stand` (full pipeline) and of the same world stepping
     with no robot software, in the same run; medians over `repeats` runs. The physics-only
     reference replays each loop's motor torques (Simulation.run_physics_replay), so it retraces
-    the same trajectory: the same contacts and the same solver work."""
+    the same trajectory: the same contacts and the same solver work. Each loop run is paired with
+    its replay, run right after it, and the ratio is the median of the paired ratios (on this
+    shared machine the speed drifts by 10-20 % between runs a few seconds apart)."""
     from .experiments import stand
 
+    # warm-up (discarded): run right after the tick benchmarks, the first loop was 10 % slower
+    # than the next ones (fresh pages for its logs, caches), which made the ratio depend on order
+    stand.simulate(seed=0, duration=1.0, physics_reference=True)
     full, physics, shares = [], [], []
     for r in range(repeats):
         log, timing, fell, cfg = stand.simulate(seed=r, duration=duration, physics_reference=True)
@@ -104,12 +108,13 @@ def bench_loop(duration: float = 5.0, repeats: int = 3) -> list[dict]:
                        timing["logging"] / timing["wall"]))
         physics.append(timing["sim_time"] / timing["physics_only_wall"])
     share = np.median(np.array(shares), axis=0)
+    paired = np.median(np.array(full) / np.array(physics))
     step = cfg["physics"]["timestep"]
     return [{"name": "loop.stand", "real_time_factor": float(np.median(full)),
              "build_type": _core.build_type, "share_physics": float(share[0]),
              "share_robot_software": float(share[1]), "share_logging": float(share[2]),
              "duration_s": duration, "repeats": repeats, "physics_timestep_s": step,
-             "ratio_to_physics_only": float(np.median(full) / np.median(physics))},
+             "ratio_to_physics_only": float(paired)},
             {"name": "loop.physics_only", "real_time_factor": float(np.median(physics)),
              "build_type": _core.build_type, "duration_s": duration, "repeats": repeats,
              "physics_timestep_s": step}]
