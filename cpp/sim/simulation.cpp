@@ -205,8 +205,6 @@ void Simulation::sampleSensors(double t) {
     msg.qm.resize(nj_);
     msg.dqm.resize(nj_);
     msg.tau = dsp_tau_sensor_;
-    // true values here; the encoders' white noise is drawn when the message is delivered (a
-    // message overtaken in the queue by a newer one is never read, so it needs no noise)
     for (int j = 0; j < nj_; ++j) {
       msg.q[j] = d_->qpos[qadr_[j]] + gauss(s.joint_noise);
       msg.dq[j] = d_->qvel[dadr_[j]] + gauss(s.joint_velocity_noise);
@@ -265,7 +263,6 @@ void Simulation::sampleSensors(double t) {
 void Simulation::deliver(double t) {
   JointMsg jm;
   if (joint_q_.pop(t, jm)) {
-    const SensorConfig& s = cfg_.sensors;
     readings_.joint_stamp = jm.stamp;
     readings_.joint_position = jm.q;
     readings_.joint_velocity = jm.dq;
