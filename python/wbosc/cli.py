@@ -160,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--duration", type=float, default=None, help="simulated seconds")
     pr.add_argument("--out", default=None, help="run folder (default runs/EXPERIMENT)")
     pr.add_argument("--no-video", action="store_true", help="skip the video")
-    pr.add_argument("--quiet", action="store_true", help="print only the run folder")
+    pr.add_argument("--quiet", action="store_true", help="no progress or metrics; print only the run folder and its report page")
     pr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a world configuration key (config/world.toml), e.g. sensors.mocap.delay=0.01")
     pr.add_argument("--goal", type=float, nargs=2, default=None, metavar=("X", "Y"), help="walk: goal point (m)")
