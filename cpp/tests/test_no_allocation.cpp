@@ -7,6 +7,7 @@
 #include "alloc_counter.hpp"
 #include "check.hpp"
 #include "wbosc/control/wbosc_controller.hpp"
+#include "wbosc/estimation/state_estimator.hpp"
 #include "wbosc/model/robot_model.hpp"
 
 int main() {
@@ -101,5 +102,50 @@ int main() {
   CHECK(ok_ticks == 300);
   CHECK(tick_allocations == 0);
   CHECK(single.torque().allFinite());
+
+  // ---- the estimator (Appendix C): gyro samples, mocap frames (fit, outlier pass, quaternion by
+  // certified power iteration, gyro replay) and the per-tick base state, at the loop's rates
+  wbosc::StateEstimatorOptions eo;
+  eo.led_pattern = {{0.07, 0.14, 0.38}, {-0.07, 0.14, 0.38}, {-0.07, -0.14, 0.38}, {0.07, -0.14, 0.38},
+                    {0.07, 0.0, -0.02}, {-0.075, 0.0, 0.2}, {0.075, 0.0, 0.0}};
+  eo.foot_frames = {model.trackedFrameIndex("lfoot"), model.trackedFrameIndex("rfoot")};
+  wbosc::StateEstimator est(model, eo);
+  wbosc::SensorReadings in;
+  in.num_leds = 7;
+  in.num_contacts = 2;
+  in.contact = {true, true};
+  in.joint_position = q.tail(6);
+  in.joint_velocity = Eigen::VectorXd::Zero(6);
+  const Eigen::Vector3d w(0.05, -0.1, 0.02);
+  auto frame = [&](double stamp) {  // the LEDs of a torso rotating at w about the start pose
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(w.norm() * stamp, w.normalized()).toRotationMatrix();
+    for (int i = 0; i < 7; ++i) {
+      in.led[static_cast<std::size_t>(i)] = Eigen::Vector3d(0.0, 0.0, 0.9) + R * eo.led_pattern[static_cast<std::size_t>(i)];
+      in.led_visible[static_cast<std::size_t>(i)] = i != 3;  // one occluded LED
+    }
+    in.led[0].x() += stamp > 0.5 ? 0.05 : 0.0;  // an outlier in later frames
+    in.mocap_stamp = stamp;
+  };
+  double t = 0.0;
+  int frames = 0;
+  auto tick = [&]() {
+    t += 1.0 / 1500.0;
+    in.imu_stamp = t;
+    in.gyro = w;
+    in.mocap_fresh = static_cast<int>(t * 480.0) > frames;
+    if (in.mocap_fresh) frame(static_cast<double>(++frames) / 480.0 - 0.005);
+    est.update(t, in, model);
+  };
+  for (int k = 0; k < 300; ++k) tick();  // initialised outside the counted scope
+  CHECK(est.initialized());
+  long estimator_allocations = -1;
+  {
+    alloc_counter::Scope scope;
+    for (int k = 0; k < 1500; ++k) tick();  // 1 s: 480 frames
+    estimator_allocations = scope.allocations();
+  }
+  std::printf("allocations in 1500 estimator ticks (%d mocap frames in all): %ld\n", frames, estimator_allocations);
+  CHECK(estimator_allocations == 0);
+  CHECK(est.q().allFinite() && est.v().allFinite());
   TEST_MAIN_END();
 }
