@@ -16,7 +16,7 @@ $(VENV)/.deps-stamp: pyproject.toml
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q cmake ninja $$($(PY) -c "import tomllib; d = tomllib.load(open('pyproject.toml', 'rb')); \
 		print(' '.join(repr(r) for r in d['build-system']['requires'] + d['project']['dependencies'] \
-		+ d['project']['optional-dependencies']['test']))" | tr -d "'")
+		+ d['project']['optional-dependencies']['test'] + d['project']['optional-dependencies']['cluster']))" | tr -d "'")
 	touch $@
 
 # --no-build-isolation: build against exactly the Pinocchio the package will run with.
