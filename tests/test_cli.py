@@ -20,9 +20,14 @@ def test_info_hume():
 
 def test_bench_json(tmp_path):
     path = tmp_path / "b.json"
-    r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--json", str(path))
+    r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--campaign-runs", "2", "--campaign-duration",
+                "0.5", "--no-ray", "--json", str(path))
     assert r.returncode == 0, r.stderr
     records = json.loads(path.read_text())
+    campaign = [rec for rec in records if rec["name"].startswith("campaign.")]
+    assert [rec["name"] for rec in campaign] == ["campaign.local"]
+    assert 0 < campaign[0]["parallel_efficiency"] and campaign[0]["jobs"] >= 1
+    records = [rec for rec in records if not rec["name"].startswith("campaign.")]
     names = {rec["name"] for rec in records}
     assert {"model.update", "model.update.python", "model.update.mass_matrix"} <= names
     loops = {rec["name"]: rec for rec in records if "real_time_factor" in rec}

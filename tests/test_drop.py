@@ -3,12 +3,17 @@ import json
 
 import numpy as np
 
-from wbosc.experiments import drop
+from wbosc import experiments
+from wbosc.experiments import RunConfig
+
+
+def run_drop(out, seed, duration):
+    return experiments.run(RunConfig("drop", seed=seed, duration=duration), out)
 
 
 def test_drop_lands_when_free_fall_predicts(tmp_path):
     out = tmp_path / "drop"
-    metrics = drop.run(out=out, seed=1, duration=0.4)
+    metrics = run_drop(out, 1, 0.4)
     assert (out / "metrics.json").exists() and (out / "log.npz").exists() and (out / "plots" / "drop.png").exists()
     assert json.loads((out / "metrics.json").read_text())["duration_s"] == 0.4
     # 5 cm drop: free fall takes sqrt(2 h / g) = 0.101 s
@@ -22,10 +27,10 @@ def test_drop_lands_when_free_fall_predicts(tmp_path):
 
 
 def test_same_seed_same_log(tmp_path):
-    a = drop.run(out=tmp_path / "a", seed=3, duration=0.1)
-    b = drop.run(out=tmp_path / "b", seed=3, duration=0.1)
+    a = run_drop(tmp_path / "a", 3, 0.1)
+    b = run_drop(tmp_path / "b", 3, 0.1)
     la, lb = np.load(tmp_path / "a/log.npz"), np.load(tmp_path / "b/log.npz")
     assert np.array_equal(la["joint_position"], lb["joint_position"])
-    c = drop.run(out=tmp_path / "c", seed=4, duration=0.1)
+    c = run_drop(tmp_path / "c", 4, 0.1)
     assert not np.array_equal(np.load(tmp_path / "c/log.npz")["joint_position"], la["joint_position"])
     assert a["touchdown_time_s"] == b["touchdown_time_s"] and c is not None

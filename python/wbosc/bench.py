@@ -166,7 +166,57 @@ def bench_tsid(program: str, samples: int) -> list[dict]:
     return out
 
 
-def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None) -> list[dict]:
+def bench_campaign(runs: int = 16, duration: float = 10.0, ray: bool = True) -> list[dict]:
+    """A campaign of `runs` realistic balance runs of `duration` s: through the local pool (all
+    cores), through one worker, and one after the other in this process, in the same run.
+    parallel_efficiency = sequential / (jobs x pool wall); per-run overhead = (one-worker wall -
+    sequential) / runs, also as a fraction of one run. With Ray installed, the same through a
+    local Ray cluster (its start-up reported apart)."""
+    import os
+    import pathlib
+    import tempfile
+
+    from .campaign import runner
+    from .campaign.spec import Spec
+    from .campaign.worker import run_one
+
+    spec = Spec.from_dict({"campaign": {"name": "bench", "experiment": "balance", "variant": "realistic",
+                                        "runs": runs, "duration": duration, "seed": 0}})
+    d = spec.to_dict()
+    run_one(d, 0)  # warm-up: imports and caches
+    t0 = time.perf_counter()
+    for i in range(runs):
+        run_one(d, i)
+    seq = time.perf_counter() - t0
+    jobs = os.cpu_count() or 1
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        pool = runner.run(spec, pathlib.Path(tmp) / "pool", jobs=jobs, quiet=True, report=False)
+        one = runner.run(spec, pathlib.Path(tmp) / "one", jobs=1, quiet=True, report=False)
+        per_run = seq / runs
+        rec = {"name": "campaign.local", "build_type": _core.build_type, "runs": runs, "run_duration_s": duration,
+               "jobs": jobs, "sequential_wall_s": seq, "pool_wall_s": pool["wall_s"],
+               "pool_start_s": pool["start_s"], "one_worker_wall_s": one["wall_s"],
+               "parallel_efficiency": seq / (jobs * pool["wall_s"]),
+               "parallel_efficiency_after_start": seq / (jobs * (pool["wall_s"] - pool["start_s"])),
+               "overhead_per_run_s": (one["wall_s"] - one["start_s"] - seq) / runs,
+               "overhead_fraction_of_run": (one["wall_s"] - one["start_s"] - seq) / runs / per_run}
+        out.append(rec)
+        if ray:
+            try:
+                import ray as _ray  # noqa: F401
+            except ImportError:
+                return out
+            r = runner.run(spec, pathlib.Path(tmp) / "ray", ray="local", jobs=jobs, quiet=True, report=False)
+            out.append({"name": "campaign.ray", "build_type": _core.build_type, "runs": runs,
+                        "run_duration_s": duration, "jobs": jobs, "sequential_wall_s": seq, "ray_wall_s": r["wall_s"],
+                        "ray_start_s": r["start_s"], "parallel_efficiency": seq / (jobs * r["wall_s"]),
+                        "parallel_efficiency_after_start": seq / (jobs * (r["wall_s"] - r["start_s"]))})
+    return out
+
+
+def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None, campaign_runs: int = 0,
+        campaign_duration: float = 10.0, campaign_ray: bool = True) -> list[dict]:
     ticks = bench_ticks(samples) + (bench_tsid(tsid, samples) if tsid else [])
     by = {r["name"]: r for r in ticks}
     if tsid:
@@ -174,12 +224,19 @@ def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
     by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
     return (bench_model(samples) + ticks + bench_estimator(samples) + bench_planner(min(samples, 2000))
-            + bench_loop(loop_duration))
+            + bench_loop(loop_duration) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray) if campaign_runs else []))
 
 
 def format_table(records: list[dict]) -> str:
     lines = [f"{'name':34s} {'median_us':>10s} {'p95_us':>10s} {'max_us':>10s}  build    source"]
     for r in records:
+        if r["name"].startswith("campaign."):
+            lines.append(f"{r['name']:34s} parallel efficiency {r['parallel_efficiency']:.3f} "
+                         f"({r['parallel_efficiency_after_start']:.3f} after start-up), {r['runs']} runs x "
+                         f"{r['run_duration_s']:g} s on {r['jobs']} jobs"
+                         + (f", overhead {1e3 * r['overhead_per_run_s']:.1f} ms/run "
+                            f"({100 * r['overhead_fraction_of_run']:.1f} % of a run)" if "overhead_per_run_s" in r else ""))
+            continue
         if "real_time_factor" in r:
             extra = "".join(f"  {k}={v:.3f}" for k, v in r.items() if k.startswith(("share", "ratio")))
             lines.append(f"{r['name']:34s} real-time factor {r['real_time_factor']:7.1f}  {r['build_type']}{extra}")
@@ -192,7 +249,33 @@ def format_table(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _is_bench_file(path) -> bool:
+    """A file this program wrote: a JSON list of benchmark records."""
+    try:
+        data = json.loads(open(path).read())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return isinstance(data, list) and all(isinstance(r, dict) and "name" in r and "build_type" in r for r in data)
+
+
+def check_json_path(path) -> None:
+    """--json may name a new file or a benchmark file wbosc wrote; anything else is refused."""
+    import os
+
+    from .errors import InputError
+
+    if os.path.isdir(path):
+        raise InputError(f"--json '{path}' is a folder: name a file")
+    if os.path.lexists(path) and not _is_bench_file(path):
+        raise InputError(f"--json '{path}' exists and is not a benchmark file wbosc wrote: refusing to overwrite it")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise InputError(f"--json '{path}': the folder '{parent}' does not exist")
+
+
 def write_json(records: list[dict], path: str) -> None:
-    with open(path, "w") as f:
-        json.dump(records, f, indent=2)
-        f.write("\n")
+    from .rundir import atomic_write_text, finite_json, path_lock
+
+    with path_lock(path, "benchmark file"):
+        check_json_path(path)
+        atomic_write_text(path, json.dumps(finite_json(records), indent=2, allow_nan=False) + "\n")

@@ -20,83 +20,123 @@ def _cmd_info(args) -> int:
     return 0
 
 
-RUN_KEYS = {"experiment", "seed", "duration", "variant", "state", "goal", "pushes", "world"}
+RUN_KEYS = {"experiment", "seed", "duration", "variant", "state", "goal", "pushes", "world", "params"}
 
 
-def _load_run_config(path: str) -> dict:
+def load_toml(path, what: str = "config file") -> dict:
     import tomllib
 
     try:
         with open(path, "rb") as f:
-            cfg = tomllib.load(f)
+            return tomllib.load(f)
     except FileNotFoundError:
-        raise InputError(f"config file '{path}' does not exist") from None
+        raise InputError(f"{what} '{path}' does not exist") from None
+    except IsADirectoryError:
+        raise InputError(f"{what} '{path}' is a folder, not a TOML file") from None
     except tomllib.TOMLDecodeError as e:
-        raise InputError(f"config file '{path}' is not valid TOML: {e}") from None
+        raise InputError(f"{what} '{path}' is not valid TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"{what} '{path}' cannot be read: {e}") from None
+
+
+def _load_run_config(path: str) -> dict:
+    cfg = load_toml(path)
     unknown = set(cfg) - RUN_KEYS
     if unknown:
         raise InputError(f"unknown config key '{sorted(unknown)[0]}' in '{path}' (known: {', '.join(sorted(RUN_KEYS))})")
+    for key, kind in (("world", dict), ("params", dict), ("pushes", list)):
+        if key in cfg and not isinstance(cfg[key], kind):
+            raise InputError(f"config key '{key}' in '{path}' must be a {'table' if kind is dict else 'list'}")
     return cfg
 
 
-def _cmd_run(args) -> int:
-    from .experiments import EXPERIMENTS
+def run_config_from_args(args):
+    """The RunConfig of `wbosc run` from its flags and --config file (flags win)."""
+    from . import config as config_mod
+    from .experiments import RunConfig
 
     file_cfg = _load_run_config(args.config) if args.config else {}
-    if args.experiment is None:
-        args.experiment = file_cfg.get("experiment")
-        if args.experiment is None:
-            raise InputError("name an experiment (or give --config with an 'experiment' key)")
-    for key in ("seed", "duration", "variant", "state", "goal"):
-        if getattr(args, key) is None and key in file_cfg:
-            setattr(args, key, file_cfg[key])
-    args.seed = 0 if args.seed is None else args.seed  # --state stays None: each experiment has its default
-    if args.experiment not in EXPERIMENTS:
-        raise InputError(f"unknown experiment '{args.experiment}' (known: {', '.join(sorted(EXPERIMENTS))})")
-    from . import config as config_mod
-
-    out = pathlib.Path(args.out) if args.out else pathlib.Path("runs") / args.experiment
-    world = file_cfg.get("world")
+    experiment = args.experiment or file_cfg.get("experiment")
+    if experiment is None:
+        raise InputError("name an experiment (or give --config with an 'experiment' key)")
+    pick = lambda key: getattr(args, key) if getattr(args, key) is not None else file_cfg.get(key)  # noqa: E731
+    world = file_cfg.get("world") or {}
     if args.set:
         world = config_mod.merge(world, config_mod.parse_set(args.set), open_keys=()) if world else config_mod.parse_set(args.set)
+    params = file_cfg.get("params") or {}
+    if args.param:
+        params = {**params, **config_mod.parse_set(args.param)}
     pushes = [_parse_push(p) for p in args.push] if args.push else list(file_cfg.get("pushes", []))
-    if args.duration is not None and not (isinstance(args.duration, (int, float)) and args.duration > 0):
-        raise InputError(f"--duration must be a positive number of seconds, got {args.duration}")
-    metrics = EXPERIMENTS[args.experiment].run(out=out, seed=args.seed, duration=args.duration,
-                                               video=not args.no_video, quiet=args.quiet, world=world,
-                                               pushes=pushes, state=args.state, variant=args.variant,
-                                               goal=args.goal)
+    goal = pick("goal")
+    if goal is not None and (not isinstance(goal, (list, tuple)) or len(goal) != 2):
+        raise InputError(f"goal must be two numbers X Y, got {goal!r}")
+    seed = pick("seed")
+    return RunConfig(experiment=experiment, variant=pick("variant"), seed=0 if seed is None else seed,
+                     duration=pick("duration"), state=pick("state"), goal=tuple(goal) if goal is not None else None,
+                     pushes=pushes, world=world, params=params)
+
+
+def _cmd_run(args) -> int:
+    from . import experiments
+    from .rundir import check_output_folder, path_lock
+
+    cfg = run_config_from_args(args)
+    exp = experiments.get(cfg.experiment)
+    cfg = exp.resolve(cfg)
+    out = pathlib.Path(args.out) if args.out else pathlib.Path("runs") / exp.name
+    check_output_folder(out)  # before the simulation: a refused folder costs the user nothing
+    with path_lock(out, "run"):
+        check_output_folder(out)
+        metrics = experiments.run(cfg, out, video=not args.no_video, quiet=args.quiet)
     if not args.quiet:
-        print(json.dumps(metrics, indent=2))
+        print(json.dumps(_finite(metrics), indent=2))
+    if metrics.get("diverged"):
+        print(f"wbosc: the physics diverged at t = {metrics.get('diverged_time_s')} s: the run stopped there",
+              file=sys.stderr)
     print(f"run folder: {out.resolve()}")
     if (out / "index.html").exists():
         print(f"report: {(out / 'index.html').resolve()}")
     return 0
 
 
-def _cmd_report(args) -> int:
-    from .report import regenerate
+def _finite(metrics):
+    from .rundir import finite_json
 
-    for p in regenerate(args.folder):
-        print(p)
-    print(pathlib.Path(args.folder, "index.html").resolve())
+    return finite_json(metrics)
+
+
+def _cmd_report(args) -> int:
+    from . import experiments
+    from .report import regenerate
+    from .rundir import folder_kind, path_lock
+
+    folder = pathlib.Path(args.folder)
+    if folder_kind(folder) == "campaign":
+        from .campaign import report as campaign_report
+
+        print(campaign_report.regenerate(folder))
+        return 0
+    if folder.is_dir() and folder_kind(folder) != "run" and any(folder.iterdir()):
+        raise InputError(f"'{folder}' is not a run folder wbosc wrote (no .wbosc marker): refusing to write into it")
+    from .report import read_run
+
+    _, metrics = read_run(folder)
+    exp = experiments.get(metrics.get("experiment", "unknown"))
+    with path_lock(folder, "report"):
+        for p in regenerate(folder, exp.figures):
+            print(p)
+    print(folder.joinpath("index.html").resolve())
     return 0
 
 
 def _cmd_config(args) -> int:
-    from . import config as config_mod
-    from .experiments import world_for
+    from . import experiments
     from .report.tomlw import dumps
 
-    world = world_for(args.experiment, args.variant)
-    own = config_mod.load("experiments")
-    section = {"walk": "balance", "wedge": "wedge"}.get(args.experiment, args.experiment)
-    params = dict(own.get(section, {}))
-    if args.experiment == "wedge":
-        params = {**own["stand"], **params}
-    if args.experiment == "terrain":
-        params = {**own["balance"], "terrain": own["terrain"]}
-    print(dumps({"experiment": args.experiment, "variant": args.variant, "parameters": params, "world": world}))
+    exp = experiments.get(args.experiment)
+    cfg = exp.resolve(experiments.RunConfig(exp.name, variant=args.variant))
+    print(dumps({"experiment": exp.name, "variant": cfg.variant, "duration": cfg.duration,
+                 "parameters": exp.parameters(cfg.variant), "world": exp.world(cfg.variant)}))
     return 0
 
 
@@ -117,7 +157,13 @@ def _cmd_bench(args) -> int:
         raise InputError(f"--loop-duration must be positive, got {args.loop_duration}")
     if args.tsid is not None and not os.access(args.tsid, os.X_OK):
         raise InputError(f"--tsid: '{args.tsid}' is not an executable (build it with `make bench`)")
-    records = bench.run(samples=args.samples, loop_duration=args.loop_duration, tsid=args.tsid)
+    if args.json:
+        bench.check_json_path(args.json)  # before the benchmarks: refuse a file wbosc did not write
+    if args.campaign_runs < 0 or not args.campaign_duration > 0:
+        raise InputError("--campaign-runs must be >= 0 and --campaign-duration positive")
+    records = bench.run(samples=args.samples, loop_duration=args.loop_duration, tsid=args.tsid,
+                        campaign_runs=args.campaign_runs, campaign_duration=args.campaign_duration,
+                        campaign_ray=not args.no_ray)
     print(bench.format_table(records))
     if args.json:
         bench.write_json(records, args.json)
@@ -163,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--quiet", action="store_true", help="no progress or metrics; print only the run folder and its report page")
     pr.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a world configuration key (config/world.toml), e.g. sensors.mocap.delay=0.01")
+    pr.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                    help="override one of the experiment's own parameters (see `wbosc config show EXPERIMENT`), "
+                         "e.g. kappa=[0.3,0.3]")
     pr.add_argument("--goal", type=float, nargs=2, default=None, metavar=("X", "Y"), help="walk: goal point (m)")
     pr.add_argument("--variant", default=None, help="sub-experiment (wedge: hold, ellipse, impedance, ff20, fb20, ff45; balance/walk/terrain: realistic, ideal)")
     pr.add_argument("--state", choices=["estimator", "truth"], default=None,
@@ -194,23 +243,50 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument("--json", default=None, help="also write the records to this JSON file")
     pb.add_argument("--samples", type=int, default=5000)
     pb.add_argument("--loop-duration", type=float, default=5.0, help="simulated seconds per closed-loop run")
+    pb.add_argument("--campaign-runs", type=int, default=16, metavar="N",
+                    help="campaign speed: N balance runs through the local pool, one worker, Ray, and one after "
+                         "the other (0: skip)")
+    pb.add_argument("--campaign-duration", type=float, default=10.0, help="simulated seconds per campaign run")
+    pb.add_argument("--no-ray", action="store_true", help="skip the campaign through a local Ray cluster")
     pb.add_argument("--tsid", default=None, metavar="PROGRAM",
                     help="the TSID benchmark program (build/tsid-bench/tsid_bench, built by `make bench`): "
                          "adds tsid.tick.dual/single on the same model and state")
     pb.set_defaults(func=_cmd_bench)
+
+    from .campaign.cli import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
     args = build_parser().parse_args(argv)
+    # SIGTERM ends a command like Ctrl-C does: through the clean-up that leaves no partial output
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("wbosc: interrupted: nothing half-written was left behind", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (e.g. `| head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (InputError, FileNotFoundError) as e:
-        print(f"wbosc: error: {e}", file=sys.stderr)
+        print(f"wbosc: error: {_one_line(e)}", file=sys.stderr)
         return 2
     except ValueError as e:  # from the C++ core: bad model file, unknown frame, non-finite state
-        print(f"wbosc: error: {e}", file=sys.stderr)
+        print(f"wbosc: error: {_one_line(e)}", file=sys.stderr)
         return 2
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split())
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ delay, perfect sensors, ideal torque sources, the true state).
 """
 from __future__ import annotations
 
+import functools
 import pathlib
 
 import numpy as np
@@ -19,6 +20,7 @@ from ..errors import InputError
 from ..models import hume
 from ..sim import world as world_mod
 from ..sim.progress import run_with_progress
+from .base import Experiment, Outcome
 
 _CFG = config_mod.load("experiments")
 SUPPORT_TIME = _CFG["balance"]["support_time"]
@@ -202,42 +204,68 @@ def terrain_params():
             "edge_lift": T.get("edge_lift", 0.0), "edge_keepout": T.get("edge_keepout", 0.0)}
 
 
-def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None, pushes=(),
-        state: str | None = None, variant: str | None = None, goal=None, mode: str = "balance", video: bool = True,
-        **_ignored) -> dict:
-    from ..report import write_run
+def parameters(mode: str = "balance") -> dict:
+    """What a run may override (--param KEY=VALUE): the planner's and the stepping's own numbers
+    (defaults from config/hume.toml [planner], [estimator] and config/experiments.toml [balance])."""
+    hc = _hume_cfg()
+    pl = hc["planner"]
+    p = {"kappa": list(pl["kappa"]), "t_prime": list(pl["t_prime"]), "dual_time": pl.get("dual_time", 0.0),
+         "rate_lead": pl.get("rate_lead", 0.0), "settle_time": hc.get("estimator", {}).get("settle_time", 0.0),
+         "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"])}
+    if mode == "terrain":
+        t = terrain_params()
+        p.update(goal_speed=t["goal_speed"], edge_lift=t["edge_lift"], edge_keepout=t["edge_keepout"])
+    return p
+
+
+def world(variant: str | None = None, mode: str = "balance") -> dict:
+    cfg = world_mod.default_world_config()
+    if (variant or "realistic") == "ideal":
+        cfg = config_mod.merge(cfg, IDEAL_WORLD)
+    if mode == "terrain":
+        cfg = config_mod.merge(cfg, {"terrain": terrain_params()["world_terrain"]})
+    return cfg
+
+
+def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
     from ..sim.world import LAST_WORLD
 
-    preset = variant or "realistic"
-    if preset not in PRESETS:
-        raise InputError(f"unknown world preset '{preset}' (known: {', '.join(PRESETS)})")
+    preset = cfg.variant
     # default: the ideal world controls on the true state, the realistic one on its estimator
-    state = state or ("truth" if preset == "ideal" else "estimator")
+    state = cfg.state or ("truth" if preset == "ideal" else "estimator")
     params = {"state": state}
     if mode == "walk":
-        if goal is None:
+        if cfg.goal is None:
             raise InputError("walk needs --goal X Y")
-        params["goal"] = tuple(goal)
-    elif goal is not None:
-        raise InputError("--goal applies to the walk experiment")
+        params["goal"] = tuple(cfg.goal)
     if mode == "terrain":
         params.update(terrain_params())
-    default_duration = {"balance": 20.0, "walk": 20.0, "terrain": 25.0}[mode]
-    duration = default_duration if duration is None else duration
-    log, timing, fell, steps = simulate(preset, seed, duration, pushes, world, params, quiet=quiet)
-    metrics = dict(experiment=mode, preset=preset, seed=seed, state_source=state,
+    if cfg.params:
+        params.update(config_mod.merge(parameters(mode), cfg.params))
+    log, timing, fell, steps = simulate(preset, cfg.seed, cfg.duration, cfg.pushes, cfg.world, params, quiet=quiet)
+    metrics = dict(experiment=mode, preset=preset, seed=cfg.seed, state_source=state,
                    **metrics_from_log(log, timing, fell, steps))
     metrics["truth_used_by_robot"] = state == "truth"
     if mode == "walk":
         com = log["com_position"][-1]
-        metrics["goal"] = list(goal)
-        metrics["final_distance_to_goal_m"] = float(np.hypot(com[0] - goal[0], com[1] - goal[1]))
+        metrics["goal"] = list(cfg.goal)
+        metrics["final_distance_to_goal_m"] = float(np.hypot(com[0] - cfg.goal[0], com[1] - cfg.goal[1]))
     if mode == "terrain":
         metrics.update(crossing(log))
-    config = {"experiment": mode, "variant": preset, "seed": seed, "duration": duration, "state": state,
-              "goal": list(goal) if goal is not None else None, "pushes": list(pushes), "world": LAST_WORLD["config"]}
-    write_run(out, mode, log, metrics, config, LAST_WORLD["xml"], video=video, quiet=quiet)
-    return metrics
+    return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
+
+
+def figures(log, metrics, folder) -> None:
+    from ..report.figures import stepping_figures
+
+    stepping_figures(log, pathlib.Path(folder))
+
+
+def _experiment(mode: str, summary: str, duration: float, **kw) -> Experiment:
+    accepts = {"world", "pushes", "state", "params"} | ({"goal"} if mode == "walk" else set())
+    return Experiment(name=mode, summary=summary, simulate=functools.partial(_simulate, mode=mode), figures=figures,
+                      default_duration=lambda v: duration, world=functools.partial(world, mode=mode),
+                      parameters=lambda v: parameters(mode), variants=PRESETS, accepts=frozenset(accepts), **kw)
 
 
 def plot(log, path):
@@ -290,3 +318,10 @@ def largest_recovered_push(preset="ideal", direction=(1.0, 0.0, 0.0), duration=0
         _, _, fell, _ = simulate(preset, seed=seed, duration=start + duration + horizon, pushes=push)
         lo, hi = (mid, hi) if not fell else (lo, mid)
     return lo
+
+
+BALANCE = _experiment("balance", "unsupported balancing by continuous stepping on flat ground (Sec. VI-A)", 20.0)
+WALK = _experiment("walk", "walk to --goal X Y and keep balancing there", 20.0)
+TERRAIN_EXPERIMENT = _experiment(
+    "terrain", "step over the 7 cm platform following a moving goal (Fig. 5)", 25.0,
+    success=lambda m: bool(m.get("crossed_platform")) and not m.get("fell", False))

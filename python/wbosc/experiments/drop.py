@@ -16,6 +16,7 @@ import numpy as np
 from .. import conventions
 from ..errors import InputError
 from ..models import hume
+from .base import Experiment, Outcome, RunConfig
 
 DEFAULTS = {"duration": 2.0, "drop_height": 0.05, "kp": 300.0, "kd": 10.0, "log_rate": 200.0}
 
@@ -31,15 +32,13 @@ def start_state(info, drop_height: float):
     return q
 
 
-def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None,
-        pushes=(), **_ignored) -> dict:
+def simulate(seed: int = 0, duration: float | None = None) -> tuple[dict, dict]:
+    """(log, metrics) of one drop."""
     import mujoco
 
     duration = DEFAULTS["duration"] if duration is None else float(duration)
     if not np.isfinite(duration) or duration <= 0:
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
-    if world or pushes:
-        raise InputError("the drop experiment takes no --set or --push (it uses the plain model file)")
     info = hume()
     m = mujoco.MjModel.from_xml_path(str(info.mjcf))
     d = mujoco.MjData(m)
@@ -91,12 +90,12 @@ def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: 
         "fell": bool(base_z[-1] < 0.5 * q0[2]),
         "truth_used_by_robot": False,
     }
-    from ..report import write_run
-
     arrays["time"] = arrays["time"].reshape(-1, 1)
-    write_run(out, "drop", arrays, metrics, {"experiment": "drop", "seed": seed, "duration": duration}, None,
-              video=False)
-    return metrics
+    return arrays, metrics
+
+
+def figures(arrays: dict, metrics: dict, folder: pathlib.Path) -> None:
+    plot(arrays, pathlib.Path(folder) / "drop.png")
 
 
 def plot(arrays: dict, path: pathlib.Path) -> None:
@@ -120,3 +119,16 @@ def plot(arrays: dict, path: pathlib.Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
+    log, metrics = simulate(cfg.seed, cfg.duration)
+    return Outcome(log, metrics)
+
+
+EXPERIMENT = Experiment(
+    name="drop", summary="Hume dropped onto flat ground, joints held by a PD (the plain model file)",
+    simulate=_simulate, figures=figures, default_duration=lambda v: DEFAULTS["duration"],
+    world=lambda v: {}, parameters=lambda v: dict(DEFAULTS), accepts=frozenset(), video=False,
+    # a point-foot biped with held joints tips over once it lands: success is a clean landing
+    success=lambda m: m.get("touchdown_time_s") is not None and m["min_foot_sphere_height_m"] > 0.005)

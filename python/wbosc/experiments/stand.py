@@ -16,6 +16,7 @@ from ..errors import InputError
 from ..models import hume
 from ..sim import world as world_mod
 from ..sim.progress import run_with_progress
+from .base import Experiment, Outcome, RunConfig
 
 _CFG = config_mod.load("experiments")["stand"]
 DEFAULTS = {
@@ -161,24 +162,37 @@ def orientation_errors(log, mask):
     }
 
 
-def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, pushes=(),
-        world: dict | None = None, state: str | None = None, video: bool = True, **_ignored) -> dict:
-    from ..report import write_run
+def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
     from ..sim.world import LAST_WORLD
 
-    duration = DEFAULTS["duration"] if duration is None else duration
-    state = state or "estimator"
-    log, timing, fell, cfg = simulate(seed=seed, duration=duration, pushes=pushes, world=world,
-                                      params={"state": state}, quiet=quiet)
-    metrics = dict(experiment="stand", seed=seed, state_source=state,
+    state = cfg.state or "estimator"
+    params = config_mod.merge(PARAMETERS, cfg.params) if cfg.params else {}
+    log, timing, fell, _ = simulate(seed=cfg.seed, duration=cfg.duration, pushes=cfg.pushes, world=cfg.world,
+                                    params={**params, "state": state}, quiet=quiet)
+    metrics = dict(experiment="stand", seed=cfg.seed, state_source=state,
                    **metrics_from_log(log, timing, fell, DEFAULTS["support_time"]))
     metrics["truth_used_by_robot"] = state == "truth"
     if state == "truth":
         metrics["note"] = "COMPARISON RUN: the controller used the simulator's true state, not the estimator"
-    config = {"experiment": "stand", "seed": seed, "duration": duration, "state": state,
-              "pushes": list(pushes), "world": LAST_WORLD["config"]}
-    write_run(out, "stand", log, metrics, config, LAST_WORLD["xml"], video=video, quiet=quiet)
-    return metrics
+    return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
+
+
+def world(variant=None) -> dict:
+    return config_mod.merge(world_mod.default_world_config(), {"planarizer": {"enabled": True}})
+
+
+# the parameters a run may override (--param KEY=VALUE): config/experiments.toml [stand]
+PARAMETERS = {k: v for k, v in _CFG.items() if k not in ("duration", "support_time")}
+
+
+def figures(log, metrics, folder) -> None:
+    plot(log, pathlib.Path(folder) / "stand.png")
+
+
+EXPERIMENT = Experiment(
+    name="stand", summary="dual-support WBOSC on the planarizer in a split stance, internal force between the feet",
+    simulate=_simulate, figures=figures, default_duration=lambda v: DEFAULTS["duration"], world=world,
+    parameters=lambda v: dict(PARAMETERS))
 
 
 def plot(log, path):

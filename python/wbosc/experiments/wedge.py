@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import InputError
 from ..models import hume
 from . import stand
+from .base import Experiment, Outcome, RunConfig
 
 from .. import config as config_mod
 
@@ -115,9 +116,11 @@ def wedge_metrics(log, timing, fell, support_time):
 
 
 def simulate(variant: str = "hold", seed: int = 0, duration: float | None = None, world=None, state="estimator",
-             quiet: bool = True):
+             quiet: bool = True, overrides: dict | None = None):
     info = hume()
     params, pushes = params_for(variant, info)
+    if overrides:
+        params.update(config_mod.merge(parameters(variant), overrides))
     params["state"] = state
     duration = DEFAULT_DURATION[variant] if duration is None else duration
     log, timing, fell, cfg = stand.simulate(seed=seed, duration=duration, pushes=pushes, world=world, params=params,
@@ -126,28 +129,42 @@ def simulate(variant: str = "hold", seed: int = 0, duration: float | None = None
     return log, timing, fell, pushes
 
 
-def run(out: pathlib.Path, seed: int = 0, duration: float | None = None, quiet: bool = False, world=None,
-        pushes=(), state: str | None = None, variant: str | None = None, video: bool = True, **_ignored) -> dict:
-    from ..report import write_run
+def parameters(variant: str | None = None) -> dict:
+    """What a run may override (--param KEY=VALUE): the internal force and its feedback, the task gains."""
+    p, _ = params_for(variant or "hold", hume())
+    return {k: p[k] for k in ("internal_force", "internal_force_feedback", "internal_force_gain", "friction", "kp", "kd")}
+
+
+def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
     from ..sim.world import LAST_WORLD
 
-    variant = variant or "hold"
-    state = state or "estimator"
-    if pushes:
-        raise InputError("the wedge variants schedule their own pushes (use --variant impedance)")
-    if variant not in VARIANTS:
-        raise InputError(f"unknown wedge variant '{variant}' (known: {', '.join(VARIANTS)})")
-    duration = DEFAULT_DURATION[variant] if duration is None else duration
-    log, timing, fell, pushes = simulate(variant, seed, duration, world, state, quiet=quiet)
-    metrics = dict(experiment="wedge", variant=variant, seed=seed, state_source=state,
-                   angle_deg=VARIANTS[variant]["angle"], internal_force_feedback=VARIANTS[variant]["feedback"],
-                   internal_force_gain=FEEDBACK_GAIN if VARIANTS[variant]["feedback"] else 0.0,
+    state = cfg.state or "estimator"
+    log, timing, fell, pushes = simulate(cfg.variant, cfg.seed, cfg.duration, cfg.world, state, quiet=quiet,
+                                         overrides=cfg.params)
+    eff = parameters(cfg.variant) if not cfg.params else config_mod.merge(parameters(cfg.variant), cfg.params)
+    metrics = dict(experiment="wedge", variant=cfg.variant, seed=cfg.seed, state_source=state,
+                   angle_deg=VARIANTS[cfg.variant]["angle"], internal_force_feedback=eff["internal_force_feedback"],
+                   internal_force_gain=eff["internal_force_gain"] if eff["internal_force_feedback"] else 0.0,
                    **wedge_metrics(log, timing, fell, stand.DEFAULTS["support_time"]))
     metrics["truth_used_by_robot"] = state == "truth"
-    config = {"experiment": "wedge", "variant": variant, "seed": seed, "duration": duration, "state": state,
-              "world": LAST_WORLD["config"]}
-    write_run(out, "wedge", log, metrics, config, LAST_WORLD["xml"], video=video, quiet=quiet)
-    return metrics
+    return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
+
+
+def world(variant: str | None = None) -> dict:
+    v = VARIANTS[variant or "hold"]
+    return config_mod.merge(stand.world(), {"terrain": {"type": "wedges", "wedge_angle_deg": v["angle"]}})
+
+
+def figures(log, metrics, folder) -> None:
+    from ..report.figures import pushes_from_log
+
+    plot(log, pushes_from_log(log), metrics.get("variant", "hold"), pathlib.Path(folder) / "wedge.png")
+
+
+EXPERIMENT = Experiment(
+    name="wedge", summary="balancing on two 20-45 degree panels with internal force control (Sec. VI-B, Figs. 8-9)",
+    simulate=_simulate, figures=figures, default_duration=lambda v: DEFAULT_DURATION[v], world=world,
+    parameters=parameters, variants=tuple(VARIANTS), accepts=frozenset({"world", "state", "params"}))
 
 
 def plot(log, pushes, variant, path):

@@ -1,7 +1,8 @@
 """Run folders as a researcher expects them: log, metrics, config.toml, plots, video, index.html.
 
-`write_run` is called by every experiment; `regenerate` (``wbosc report DIR``) remakes the plots
-and the page from a folder's log alone.
+`write_run` writes a run's folder; `regenerate` (``wbosc report DIR``) remakes the plots and the
+page from a folder's log alone. The figures are the experiment's own (passed in as a function:
+this package does not know the experiments).
 """
 from __future__ import annotations
 
@@ -11,10 +12,10 @@ import pathlib
 import numpy as np
 
 from ..rundir import run_folder, write_metrics
-from . import figures, html, tomlw
+from . import html, tomlw
 
 
-def write_run(out, experiment: str, log: dict, metrics: dict, config: dict, world_xml: str | None,
+def write_run(out, log: dict, metrics: dict, config: dict, world_xml: str | None, figures, experiment: str,
               video: bool = True, quiet: bool = True) -> pathlib.Path:
     out = pathlib.Path(out)
     with run_folder(out) as tmp:
@@ -23,7 +24,7 @@ def write_run(out, experiment: str, log: dict, metrics: dict, config: dict, worl
         (tmp / "config.toml").write_text(tomlw.dumps(config))
         if world_xml:
             (tmp / "world.xml").write_text(world_xml)
-        make_plots(tmp, experiment, log, metrics)
+        make_plots(tmp, figures, log, metrics)
         if video and world_xml and "qpos" in log:
             from . import video as video_mod
 
@@ -32,23 +33,28 @@ def write_run(out, experiment: str, log: dict, metrics: dict, config: dict, worl
     return out
 
 
-def make_plots(folder: pathlib.Path, experiment: str, log: dict, metrics: dict) -> list[pathlib.Path]:
-    plots = folder / "plots"
+def make_plots(folder: pathlib.Path, figures, log: dict, metrics: dict) -> list[pathlib.Path]:
+    plots = pathlib.Path(folder) / "plots"
     plots.mkdir(exist_ok=True)
-    return figures.plot_experiment(experiment, log, metrics, plots)
+    figures(log, metrics, plots)
+    return sorted(plots.glob("*.png"))
 
 
-def regenerate(folder) -> list[pathlib.Path]:
-    """Plots and index.html from log.npz + metrics.json (the log alone decides the figures' data)."""
+def read_run(folder) -> tuple[dict, dict]:
+    """(log, metrics) of a run folder; InputError if it is not one."""
+    from ..errors import InputError
+
     folder = pathlib.Path(folder)
     for name in ("log.npz", "metrics.json"):
-        if not (folder / name).exists():
-            from ..errors import InputError
-
+        if not (folder / name).is_file():
             raise InputError(f"'{folder}' is not a run folder: {name} is missing")
-    log = dict(np.load(folder / "log.npz"))
-    metrics = json.loads((folder / "metrics.json").read_text())
-    experiment = metrics.get("experiment", "unknown")
-    paths = make_plots(folder, experiment, log, metrics)
-    html.write_index(folder, experiment, metrics)
+    return dict(np.load(folder / "log.npz")), json.loads((folder / "metrics.json").read_text())
+
+
+def regenerate(folder, figures) -> list[pathlib.Path]:
+    """Plots and index.html from log.npz + metrics.json (the log alone decides the figures' data)."""
+    folder = pathlib.Path(folder)
+    log, metrics = read_run(folder)
+    paths = make_plots(folder, figures, log, metrics)
+    html.write_index(folder, metrics.get("experiment", "unknown"), metrics)
     return paths

@@ -1,24 +1,9 @@
-"""One plot per figure of the paper where the experiment has it, from the log alone."""
+"""Figures shared by experiments (the stepping figures of Figs. 5-7), from the log alone."""
 from __future__ import annotations
 
 import pathlib
 
 import numpy as np
-
-
-def plot_experiment(experiment: str, log: dict, metrics: dict, folder: pathlib.Path) -> list[pathlib.Path]:
-    from ..experiments import drop, stand, wedge
-
-    folder = pathlib.Path(folder)
-    if experiment == "drop":
-        drop.plot(log, folder / "drop.png")
-    elif experiment == "stand":
-        stand.plot(log, folder / "stand.png")
-    elif experiment == "wedge":
-        wedge.plot(log, pushes_from_log(log), metrics.get("variant", "hold"), folder / "wedge.png")
-    elif experiment in ("balance", "walk", "terrain"):
-        stepping_figures(log, folder)
-    return sorted(folder.glob("*.png"))
 
 
 def pushes_from_log(log) -> list[dict]:

@@ -1,23 +1,25 @@
-"""Progress on long runs: simulated time, real-time factor and steps, on one stderr line."""
+"""Progress on long runs (tqdm on stderr): simulated time, real-time factor and steps."""
 from __future__ import annotations
 
-import sys
 import time
 
 
 def run_with_progress(sim, duration: float, quiet: bool = True, steps=None, chunk: float = 1.0) -> None:
-    """Run `duration` seconds in chunks; print progress unless quiet (or not a terminal-like run)."""
+    """Run `duration` seconds in chunks, with a progress bar unless quiet (or the run is short)."""
     if quiet or duration <= 2 * chunk:
         sim.run(duration)
         return
+    from tqdm import tqdm
+
     t0, done = time.perf_counter(), 0.0
-    while done < duration - 1e-9 and not sim.fell:
-        step = min(chunk, duration - done)
-        sim.run(step)
-        done += step
-        wall = time.perf_counter() - t0
-        extra = f"  steps {steps()}" if steps else ""
-        bar = "#" * int(30 * done / duration)
-        print(f"\r[{bar:<30s}] {done:6.1f}/{duration:.1f} s sim  {done / max(wall, 1e-9):5.1f}x real time{extra}",
-              end="", file=sys.stderr, flush=True)
-    print(file=sys.stderr)
+    with tqdm(total=round(duration, 3), unit="s", unit_scale=False, desc="simulated", leave=True,
+              bar_format="{desc} {n:.1f}/{total:.1f} s |{bar:30}| {elapsed}<{remaining} {postfix}") as bar:
+        while done < duration - 1e-9 and not sim.fell:
+            step = min(chunk, duration - done)
+            sim.run(step)
+            done += step
+            post = {"real time": f"{done / max(time.perf_counter() - t0, 1e-9):.1f}x"}
+            if steps:
+                post["steps"] = steps()
+            bar.set_postfix(post, refresh=False)
+            bar.update(step)

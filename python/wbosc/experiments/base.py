@@ -1,0 +1,96 @@
+"""The one interface every experiment has.
+
+An experiment is an :class:`Experiment`: its name, variants, default duration, the world it runs
+in, its own parameters, a function from an effective :class:`RunConfig` (which carries the seed)
+to an :class:`Outcome` (log and metrics), its figures, and what counts as success. The CLI
+(`wbosc run`, `wbosc config show`, `wbosc report`) and campaigns use only this interface.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+from .. import config as config_mod
+from ..errors import InputError
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """Everything that decides a run: the same RunConfig gives the same metrics (up to timing)."""
+    experiment: str
+    variant: str | None = None
+    seed: int = 0
+    duration: float | None = None       # simulated seconds (None: the experiment's default)
+    state: str | None = None            # estimator | truth (None: the experiment's default)
+    goal: tuple | None = None           # walk only
+    pushes: list = dataclasses.field(default_factory=list)
+    world: dict = dataclasses.field(default_factory=dict)   # overrides of config/world.toml
+    params: dict = dataclasses.field(default_factory=dict)  # overrides of the experiment's parameters
+
+
+@dataclasses.dataclass
+class Outcome:
+    log: dict
+    metrics: dict
+    world_xml: str | None = None     # the world the run used (renders the video)
+    world: dict | None = None        # its effective configuration (goes to config.toml)
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    name: str
+    summary: str
+    simulate: Callable[[RunConfig, bool], Outcome]     # (effective config, quiet) -> Outcome
+    figures: Callable[[dict, dict, object], None]      # (log, metrics, plots folder)
+    default_duration: Callable[[str | None], float]
+    world: Callable[[str | None], dict]                # effective world configuration of a variant
+    parameters: Callable[[str | None], dict]           # effective experiment parameters of a variant
+    variants: tuple = ()                               # the first is the default
+    success: Callable[[dict], bool] = lambda m: not m.get("fell", False)
+    accepts: frozenset = frozenset({"world", "pushes", "state", "params"})  # which RunConfig parts apply
+    video: bool = True
+
+    @property
+    def default_variant(self) -> str | None:
+        return self.variants[0] if self.variants else None
+
+    def resolve(self, cfg: RunConfig) -> RunConfig:
+        """Check a RunConfig against this experiment and fill in its defaults (InputError on bad input)."""
+        cfg = dataclasses.replace(cfg, pushes=list(cfg.pushes), world=dict(cfg.world or {}), params=dict(cfg.params or {}))
+        if self.variants:
+            cfg.variant = cfg.variant or self.default_variant
+            if cfg.variant not in self.variants:
+                what = "world preset" if set(self.variants) == {"realistic", "ideal"} else f"{self.name} variant"
+                raise InputError(f"unknown {what} '{cfg.variant}' (known: {', '.join(self.variants)})")
+        elif cfg.variant is not None:
+            raise InputError(f"the {self.name} experiment has no variants (got '{cfg.variant}')")
+        if cfg.duration is None:
+            cfg.duration = float(self.default_duration(cfg.variant))
+        if isinstance(cfg.duration, bool) or not isinstance(cfg.duration, (int, float)) or not (
+                math.isfinite(cfg.duration) and cfg.duration > 0):
+            raise InputError(f"--duration must be a positive number of seconds, got {cfg.duration}")
+        cfg.duration = float(cfg.duration)
+        if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or cfg.seed < 0:
+            raise InputError(f"--seed must be a non-negative integer, got {cfg.seed!r}")
+        if cfg.state not in (None, "estimator", "truth"):
+            raise InputError(f"--state must be 'estimator' or 'truth', got {cfg.state!r}")
+        for part, given in (("world", cfg.world), ("pushes", cfg.pushes), ("state", cfg.state),
+                            ("params", cfg.params)):
+            if given and part not in self.accepts:
+                flag = {"world": "--set", "pushes": "--push", "state": "--state", "params": "--param"}[part]
+                raise InputError(f"the {self.name} experiment takes no {flag}")
+        if cfg.goal is not None and "goal" not in self.accepts:
+            raise InputError(f"--goal applies to the walk experiment")
+        if cfg.world:
+            config_mod.merge(self.world(cfg.variant), cfg.world)  # unknown keys / wrong types: InputError
+        if cfg.params:
+            config_mod.merge(self.parameters(cfg.variant), cfg.params)
+        return cfg
+
+    def run_config_dict(self, cfg: RunConfig, world: dict | None) -> dict:
+        """What config.toml records: `wbosc run --config` of it repeats the run."""
+        out = {"experiment": self.name, "variant": cfg.variant, "seed": cfg.seed, "duration": cfg.duration,
+               "state": cfg.state, "goal": list(cfg.goal) if cfg.goal is not None else None,
+               "pushes": list(cfg.pushes), "params": cfg.params or None, "world": world}
+        return {k: v for k, v in out.items() if v is not None}
