@@ -27,7 +27,9 @@ def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return (min(lo, p), max(hi, p))
 
 
 def rate(rows: list[dict]) -> dict:
@@ -235,7 +237,8 @@ def make_plots(folder: pathlib.Path, spec: dict, rows: list[dict], summary: dict
             lo = np.array([lv["wilson95"][0] for lv in levels])
             hi = np.array([lv["wilson95"][1] for lv in levels])
             ok = np.isfinite(r)
-            ax.errorbar(np.array(xs)[ok], r[ok], yerr=[r[ok] - lo[ok], hi[ok] - r[ok]], fmt="o-", capsize=3)
+            err = np.clip([r[ok] - lo[ok], hi[ok] - r[ok]], 0.0, None)
+            ax.errorbar(np.array(xs)[ok], r[ok], yerr=err, fmt="o-", capsize=3)
             if not all(isinstance(x, (int, float)) for x in xs) or any("level" in lv and not isinstance(
                     lv["level"], (int, float)) for lv in levels):
                 ax.set_xticks(xs, labels)

@@ -1,0 +1,336 @@
+"""Campaigns: the spec and its sampling, the local pool and a Ray cluster giving identical runs,
+interruptions that lose nothing and duplicate nothing, the report, and bad input."""
+import json
+import os
+import pathlib
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from wbosc.campaign import report, spec as spec_mod
+from wbosc.campaign.worker import VOLATILE
+
+SPEC = """
+[campaign]
+name = "small"
+experiment = "balance"
+variant = "realistic"
+runs = 8
+seed = 7
+duration = 1.6
+
+[factors.impulse]
+key = "push.impulse"
+grid = [0.0, 30.0]
+
+[factors.push_start]
+key = "push.start"
+distribution = "uniform"
+low = 0.5
+high = 0.6
+
+[factors.link_delay]
+key = "latency.link_delay"
+distribution = "choice"
+values = [0.0, 0.0002]
+"""
+
+
+def cli(*args, env=None, **kw):
+    return subprocess.run([sys.executable, "-m", "wbosc.cli", *map(str, args)], capture_output=True, text=True,
+                          env=env, **kw)
+
+
+def stable(rows):
+    """Rows without wall-clock measurements, by run index."""
+    return {r["run"]: {k: v for k, v in r.items() if k not in VOLATILE} for r in rows}
+
+
+def table(folder):
+    _, rows = report.load(folder)
+    return rows
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory):
+    p = tmp_path_factory.mktemp("spec") / "small.toml"
+    p.write_text(SPEC)
+    return p
+
+
+@pytest.fixture(scope="module")
+def local(spec_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("c") / "local"
+    r = cli("campaign", "run", spec_file, "--out", out, "--jobs", "2", "--keep", "failures")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_wilson_interval_against_a_hand_computed_case():
+    # 8 of 10, z = 1.96: centre (0.8 + 0.19208) / 1.38416, half 1.96 sqrt(0.016 + 0.009604) / 1.38416
+    lo, hi = report.wilson(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-4) and hi == pytest.approx(0.9433, abs=1e-4)
+    assert report.wilson(0, 20)[0] == 0.0 and report.wilson(0, 20)[1] == pytest.approx(0.1611, abs=1e-4)
+    assert report.wilson(20, 20)[1] == 1.0 and report.wilson(20, 20)[0] == pytest.approx(0.8389, abs=1e-4)
+
+
+def test_sampled_factors_are_reproducible_and_depend_on_seed_and_index_only(spec_file):
+    a, b = spec_mod.load(str(spec_file)), spec_mod.load(str(spec_file), {"runs": 50})
+    assert [a.values(i) for i in range(8)] == [b.values(i) for i in range(8)]  # raising runs changes nothing
+    other = spec_mod.load(str(spec_file), {"seed": 8})
+    assert [a.values(i)["push_start"] for i in range(8)] != [other.values(i)["push_start"] for i in range(8)]
+    # the grid is cycled through by run index; every draw lies in its bounds
+    assert [a.values(i)["impulse"] for i in range(4)] == [0.0, 30.0, 0.0, 30.0]
+    assert all(0.5 <= b.values(i)["push_start"] <= 0.6 for i in range(50))
+    assert {b.values(i)["link_delay"] for i in range(50)} == {0.0, 0.0002}
+    # a run's configuration carries its factors: the push and the world key
+    cfg = a.run_config(1)
+    assert cfg.seed == 1 and cfg.world == {"latency": {"link_delay": a.values(1)["link_delay"]}}
+    (push,) = cfg.pushes
+    assert push["start"] == a.values(1)["push_start"] and push["force"][0] == pytest.approx(30.0 / 0.1)
+
+
+def test_local_campaign_folder_table_summary_and_page(local, spec_file):
+    import pandas as pd
+
+    rows = table(local)
+    assert sorted(r["run"] for r in rows) == list(range(8))
+    df = pd.read_csv(local / "results.csv")
+    assert len(df) == 8 and {"run", "seed", "impulse", "push_start", "link_delay", "status", "wall_time_s",
+                             "fell", "steps"} <= set(df.columns)
+    assert len(pd.read_json(local / "results.jsonl", lines=True)) == 8
+    # physics: no push keeps stepping, a 30 N s shove fells it
+    for r in rows:
+        assert r["status"] == ("success" if r["impulse"] == 0.0 else "failure"), r
+    s = json.loads((local / "summary.json").read_text())
+    assert s["counts"] == {"success": 4, "failure": 4, "diverged": 0, "error": 0}
+    assert s["rate"] == 0.5 and s["wilson95"] == pytest.approx(list(report.wilson(4, 8)))
+    by = {lv["level"]: lv for lv in s["factors"]["impulse"]}
+    assert by[0.0]["rate"] == 1.0 and by[30.0]["rate"] == 0.0 and by[0.0]["n"] == 4
+    # failures keep their run folders; every run is repeatable from what the campaign recorded
+    kept = sorted(p.name for p in (local / "runs").iterdir())
+    assert kept == [f"run-{r['run']:06d}" for r in sorted(rows, key=lambda r: r["run"]) if r["status"] != "success"]
+    assert (local / "runs" / kept[0] / "metrics.json").exists()
+
+
+def test_a_recorded_run_repeats_alone_with_wbosc_run(local, tmp_path):
+    row = next(r for r in table(local) if r["status"] == "failure")
+    out = tmp_path / "again"
+    r = cli("run", "--config", local / "configs" / f"run-{row['run']:06d}.toml", "--out", out, "--quiet",
+            "--no-video")
+    assert r.returncode == 0, r.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    for k, v in row.items():
+        if k in m and k not in VOLATILE:
+            assert m[k] == v, k
+
+
+def test_campaign_page_renders_in_headless_chromium(local, tmp_path):
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.fail("chromium is not installed (make test installs Debian's chromium)")
+    base = [chromium, "--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1150,2400"]
+    dom = subprocess.run(base + ["--dump-dom", (local / "index.html").as_uri()], capture_output=True, text=True,
+                         timeout=120)
+    assert dom.returncode == 0
+    assert 'id="rate"' in dom.stdout and "success rate: 50.0 %" in dom.stdout
+    assert dom.stdout.count("<img") >= 2 and dom.stdout.count("wbosc run --config") == 4
+    shot = tmp_path / "page.png"
+    r = subprocess.run(base + [f"--screenshot={shot}", (local / "index.html").as_uri()], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0 and shot.stat().st_size > 10000
+
+
+def test_report_regenerates_the_same_summary_from_the_table(local, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(local, copy)
+    for name in ("summary.json", "index.html", "results.csv"):
+        (copy / name).unlink()
+    r = cli("campaign", "report", copy)
+    assert r.returncode == 0, r.stderr
+    assert json.loads((copy / "summary.json").read_text()) == json.loads((local / "summary.json").read_text())
+    assert (copy / "index.html").exists()
+
+
+def _wait_rows(folder, n, proc, timeout=240):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        p = folder / "results.jsonl"
+        if p.exists() and len(p.read_text().splitlines()) >= n:
+            return
+        assert proc.poll() is None, "the campaign ended before it was interrupted"
+        time.sleep(0.05)
+    raise AssertionError("the campaign wrote no results")
+
+
+def _descendants(pid):
+    kids = {}
+    for d in pathlib.Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            kids.setdefault(ppid, []).append(int(d.name))
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        for c in kids.get(p, []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+@pytest.mark.parametrize("how", ["sigint", "sigkill"])
+def test_interrupted_campaign_finishes_only_what_is_missing(local, spec_file, tmp_path, how):
+    out = tmp_path / "c"
+    log = tmp_path / "stderr.txt"
+    with open(log, "w") as f:  # a file, not a pipe: orphaned workers of a killed campaign may hold it open
+        proc = subprocess.Popen([sys.executable, "-m", "wbosc.cli", "campaign", "run", spec_file, "--out", out,
+                                 "--jobs", "1", "--quiet"], stdout=subprocess.DEVNULL, stderr=f)
+        _wait_rows(out, 2, proc)
+        proc.send_signal(signal.SIGINT if how == "sigint" else signal.SIGKILL)
+        proc.wait(timeout=60)
+    if how == "sigint":
+        assert proc.returncode == 130 and "Traceback" not in log.read_text()
+    part = table(out)
+    assert 2 <= len(part) < 8
+    r = cli("campaign", "run", spec_file, "--out", out, "--jobs", "2", "--quiet")
+    assert r.returncode == 0, r.stderr
+    lines = (out / "results.jsonl").read_text().splitlines()
+    assert len(lines) == 8 and len({json.loads(x)["run"] for x in lines}) == 8  # no run twice
+    assert stable(table(out)) == stable(table(local))
+    assert stable(part) == {k: v for k, v in stable(table(local)).items() if k in stable(part)}  # kept as they were
+
+
+def test_a_killed_worker_takes_only_its_own_run(local, spec_file, tmp_path):
+    out = tmp_path / "c"
+    proc = subprocess.Popen([sys.executable, "-m", "wbosc.cli", "campaign", "run", spec_file, "--out", out,
+                             "--jobs", "2", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_rows(out, 1, proc)
+    # the campaign's workers are the grandchildren (forks of the forkserver child)
+    kids = [p for p in _descendants(proc.pid) if p not in _children(proc.pid)]
+    assert kids, "no worker processes found"
+    os.kill(kids[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    rows = table(out)
+    errors = [r for r in rows if r["status"] == "error"]
+    assert len(rows) == 8 and len(errors) <= 1
+    assert all("worker process died" in r["error"] and "SIGKILL" in r["error"] for r in errors)
+    ok = {k: v for k, v in stable(rows).items() if v["status"] != "error"}
+    assert ok == {k: v for k, v in stable(table(local)).items() if k in ok}
+    r = cli("campaign", "run", spec_file, "--out", out, "--quiet")  # retries the error, nothing else
+    assert r.returncode == 0, r.stderr
+    assert stable(table(out)) == stable(table(local))
+    assert len((out / "results.jsonl").read_text().splitlines()) == 8
+
+
+def _children(pid):
+    return [p for p in _descendants(pid) if int((pathlib.Path("/proc") / str(p) / "stat").read_text()
+                                                .rsplit(")", 1)[1].split()[1]) == pid]
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture()
+def ray_cluster(tmp_path):
+    """A Ray head on the loopback interface only, stopped after the test (shared/ray-loopback.md)."""
+    ray_bin = pathlib.Path(sys.executable).parent / "ray"
+    env = dict(os.environ, RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0", RAY_AUTH_MODE="token")
+    port = _free_port()
+    start = subprocess.run([ray_bin, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}",
+                            "--include-dashboard=false", "--num-cpus=2", "--disable-usage-stats"],
+                           capture_output=True, text=True, env=env, timeout=180)
+    try:
+        assert start.returncode == 0, start.stderr
+        yield f"127.0.0.1:{port}", env
+    finally:
+        subprocess.run([ray_bin, "stop", "--force"], capture_output=True, env=env, timeout=120)
+
+
+def test_the_same_campaign_on_a_ray_cluster_gives_identical_runs(local, spec_file, tmp_path, ray_cluster):
+    address, env = ray_cluster
+    out = tmp_path / "ray"
+    r = cli("campaign", "run", spec_file, "--out", out, "--ray", address, "--quiet", env=env, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert stable(table(out)) == stable(table(local))
+
+
+BAD = [
+    ("[campaign]\nexperiment = 'balance'\nruns = 2\nspeed = 3\n", "unknown key 'speed' in [campaign]"),
+    ("[campaign]\nexperiment = 'levitate'\nruns = 2\n", "unknown experiment 'levitate'"),
+    ("[campaign]\nexperiment = 'balance'\nruns = 0\n", "runs must be a positive integer"),
+    ("[campaign]\nexperiment = 'balance'\nruns = 2\n[factors.x]\nkey = 'latency.nonsense'\ngrid = [1.0]\n",
+     "unknown configuration key 'latency.nonsense'"),
+    ("[campaign]\nexperiment = 'balance'\nruns = 2\n[factors.x]\nkey = 'push.impulse'\ndistribution = 'uniform'\n"
+     "low = -1.0\nhigh = 2.0\n", "push.impulse must be >= 0"),
+    ("[campaign]\nexperiment = 'balance'\nruns = 2\n[factors.x]\nkey = 'physics.friction'\ndistribution = 'uniform'\n"
+     "low = 2.0\nhigh = 1.0\n", "low (2.0) is greater than high (1.0)"),
+    ("[campaign]\nexperiment = 'balance'\nruns = 2\n[factors.x]\nkey = 'physics.friction'\ngrid = []\n",
+     "grid must be a non-empty list"),
+    ("[campaign]\nexperiment = 'balance'\nruns = 2\n[factors.x]\nkey = 'physics.friction'\ngrid = [1.0]\nstep = 2\n",
+     "unknown field 'step'"),
+    ("[campaign]\nexperiment = 'balance'\nruns = 2\n[factors.x]\nkey = 'latency.link_delay'\n"
+     "distribution = 'uniform'\nlow = -0.1\nhigh = 0.0\n", "latency.link_delay must be >= 0"),
+    ("[campaign]\nexperiment = 'balance'\nruns = 2\n[factors.x]\nkey = 'physics.friction'\n"
+     "distribution = 'gamma'\nlow = 0.0\nhigh = 1.0\n", "unknown distribution 'gamma'"),
+    ("[campaign]\nexperiment = 'wedge'\nruns = 2\n[factors.x]\nkey = 'push.impulse'\ngrid = [1.0]\n",
+     "takes no pushes"),
+    ("[campaign\nexperiment = 'balance'\n", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text, words", BAD)
+def test_bad_specs_exit_2_with_one_line_and_no_folder(tmp_path, text, words):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(text)
+    out = tmp_path / "out"
+    for cmd in (["campaign", "show", spec], ["campaign", "run", spec, "--out", out]):
+        r = cli(*cmd)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0] and "Traceback" not in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_an_unanswered_ray_address_and_foreign_folders_are_refused(local, spec_file, tmp_path):
+    out = tmp_path / "out"
+    r = cli("campaign", "run", spec_file, "--out", out, "--ray", f"127.0.0.1:{_free_port()}")
+    assert r.returncode == 2 and "no Ray cluster answers at 127.0.0.1:" in r.stderr and not out.exists()
+    # a campaign folder of another spec is never mixed into
+    other = tmp_path / "other.toml"
+    other.write_text(SPEC.replace("seed = 7", "seed = 9"))
+    before = {p.name: p.stat().st_mtime_ns for p in local.iterdir()}
+    r = cli("campaign", "run", other, "--out", local)
+    assert r.returncode == 2 and "holds a different campaign" in r.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in local.iterdir()} == before
+    # a user's folder is never written into
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("my notes")
+    r = cli("campaign", "run", spec_file, "--out", mine)
+    assert r.returncode == 2 and "refusing to write into it" in r.stderr
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+
+
+def test_builtin_specs_are_valid_and_listed():
+    r = cli("campaign", "list")
+    assert r.returncode == 0
+    for name in ("push-envelope", "terrain", "long-balance", "model-error", "wedge-torque-error"):
+        assert name in r.stdout
+        s = spec_mod.load(name)
+        assert s.runs >= 20 and s.dumps()
+    wedge = spec_mod.load("wedge-torque-error")
+    cfg = wedge.run_config(7)  # a scaled torque loop: every stance Kp and Ki x the factor
+    v = wedge.values(7)
+    assert cfg.variant == v["variant"] and cfg.world["torque_control"]["stance_kp"][1] == pytest.approx(43.0 * v["loop_gain"])
