@@ -194,8 +194,13 @@ def test_interrupted_campaign_finishes_only_what_is_missing(local, spec_file, tm
         proc = subprocess.Popen([sys.executable, "-m", "wbosc.cli", "campaign", "run", spec_file, "--out", out,
                                  "--jobs", "1", "--quiet"], stdout=subprocess.DEVNULL, stderr=f)
         _wait_rows(out, 2, proc)
+        helpers = _descendants(proc.pid)
         proc.send_signal(signal.SIGINT if how == "sigint" else signal.SIGKILL)
         proc.wait(timeout=60)
+    t0 = time.time()  # its worker processes end with it, even when it was killed
+    while any(pathlib.Path(f"/proc/{p}").exists() for p in helpers) and time.time() - t0 < 30:
+        time.sleep(0.1)
+    assert not any(pathlib.Path(f"/proc/{p}").exists() for p in helpers)
     if how == "sigint":
         assert proc.returncode == 130 and "Traceback" not in log.read_text()
     part = table(out)

@@ -49,7 +49,8 @@ class LocalPool:
     def _executor(self) -> cf.ProcessPoolExecutor:
         from .worker import init_worker
 
-        return cf.ProcessPoolExecutor(max_workers=1, mp_context=self.ctx, initializer=init_worker)
+        return cf.ProcessPoolExecutor(max_workers=1, mp_context=self.ctx, initializer=init_worker,
+                                      initargs=(os.getpid(),))
 
     @staticmethod
     def _process(ex):

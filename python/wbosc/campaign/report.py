@@ -111,6 +111,53 @@ def metric_summaries(rows: list[dict], spec: dict) -> dict:
     return out
 
 
+def _levels_of(name: str, f: dict, rows: list[dict]):
+    """(label, selector) pairs of a factor's levels or bins."""
+    if "grid" in f or f.get("distribution") == "choice":
+        for level in f.get("grid") or f.get("values"):
+            yield level, (lambda r, level=level: r.get(name) == level)
+        return
+    x = np.array([r[name] for r in rows if isinstance(r.get(name), (int, float))], float)
+    if x.size == 0:
+        return
+    edges = np.linspace(x.min(), x.max(), BINS + 1)
+    for a, b in zip(edges[:-1], edges[1:]):
+        last = b == edges[-1]
+        yield float(0.5 * (a + b)), (lambda r, a=a, b=b, last=last: isinstance(r.get(name), (int, float)) and
+                                     a <= r[name] and (r[name] <= b if last else r[name] < b))
+
+
+def focus(spec: dict, rows: list[dict]) -> dict:
+    """Each focus metric's median and quartiles against each factor, per level of the group factor
+    (e.g. the internal-force error against torque-loop degradation, feedforward vs feedback)."""
+    c = spec["campaign"]
+    metrics, group = c.get("focus", []), c.get("group")
+    factors = spec.get("factors", {})
+    runs = [r for r in rows if r.get("status") in JUDGED + ("diverged",)]
+    groups = list(_levels_of(group, factors[group], runs)) if group else [(None, lambda r: True)]
+    out = {}
+    for m in metrics:
+        per = {}
+        for name, f in factors.items():
+            if name == group:
+                continue
+            curves = []
+            for glabel, gsel in groups:
+                pts = []
+                for label, sel in _levels_of(name, f, runs):
+                    x = np.array([r[m] for r in runs if gsel(r) and sel(r) and isinstance(r.get(m), (int, float))
+                                  and not isinstance(r.get(m), bool)], float)
+                    falls = sum(1 for r in runs if gsel(r) and sel(r) and r.get("status") != "success")
+                    n = sum(1 for r in runs if gsel(r) and sel(r))
+                    pts.append({"level": label, "n": n, "not_success": falls,
+                                **({"median": float(np.median(x)), "p25": float(np.percentile(x, 25)),
+                                    "p75": float(np.percentile(x, 75))} if x.size else {})})
+                curves.append({"group": glabel, "points": pts})
+            per[name] = curves
+        out[m] = per
+    return out
+
+
 def push_map(spec: dict, rows: list[dict]) -> dict | None:
     """The push recovery boundary: per direction bin, the impulse at which a logistic fit of
     recovery against impulse crosses 50 % (None where the bin never or always recovers)."""
@@ -170,6 +217,8 @@ def summarize(spec: dict, rows: list[dict]) -> dict:
     pm = push_map(spec, rows)
     if pm:
         out["push_recovery"] = pm
+    if c.get("focus"):
+        out["focus"] = focus(spec, rows)
     return out
 
 
@@ -271,6 +320,34 @@ def make_plots(folder: pathlib.Path, spec: dict, rows: list[dict], summary: dict
         ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=8)
         fig.tight_layout()
         out.append(plots / "push_recovery_map.png")
+        fig.savefig(out[-1], dpi=80)
+        plt.close(fig)
+    for m, per in summary.get("focus", {}).items():
+        n = len(per)
+        if not n:
+            continue
+        fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
+        for ax, (name, curves) in zip(axes[0], per.items()):
+            for cv in curves:
+                pts = [p for p in cv["points"] if "median" in p]
+                if not pts:
+                    continue
+                xs = np.arange(len(pts)) if not all(isinstance(p["level"], (int, float)) for p in pts) else \
+                    np.array([p["level"] for p in pts], float)
+                med = np.array([p["median"] for p in pts])
+                err = np.clip([med - [p["p25"] for p in pts], np.array([p["p75"] for p in pts]) - med], 0, None)
+                ax.errorbar(xs, med, yerr=err, fmt="o-", capsize=3, label=str(cv["group"]) if cv["group"] is not None else None)
+                for x, p, y in zip(xs, pts, med):
+                    if p["not_success"]:
+                        ax.annotate(f"{p['not_success']}/{p['n']} fell", (x, y), fontsize=6, color="tab:red")
+            ax.set_xlabel(f"{name} ({spec['factors'][name]['key']})", fontsize=8)
+            ax.set_ylabel(m, fontsize=8)
+            ax.grid(alpha=0.3)
+            if any(cv["group"] is not None for cv in curves):
+                ax.legend(fontsize=7, title=spec["campaign"].get("group"), title_fontsize=7)
+        fig.suptitle(f"{m}: median and quartiles per level", fontsize=10)
+        fig.tight_layout()
+        out.append(plots / f"focus_{m}.png")
         fig.savefig(out[-1], dpi=80)
         plt.close(fig)
     metrics = [k for k in summary["metrics"] if k not in ("real_time_factor", "wall_time_s") and

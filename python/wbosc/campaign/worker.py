@@ -66,8 +66,25 @@ def run_one(spec_dict: dict, index: int, folder: str | None = None, keep: str | 
     return row
 
 
-def init_worker() -> None:
-    """Workers leave Ctrl-C to the campaign process, which stops them and records nothing half-done."""
+def init_worker(campaign_pid: int | None = None) -> None:
+    """Workers leave Ctrl-C to the campaign process, which stops them and records nothing
+    half-done; and a worker ends when the campaign process is gone (even killed with SIGKILL),
+    instead of waiting forever on a queue nobody writes to."""
+    import os
+    import select
     import signal
+    import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if campaign_pid is None:
+        return
+    try:
+        pidfd = os.pidfd_open(campaign_pid)
+    except (AttributeError, OSError):
+        return
+
+    def watch():
+        select.select([pidfd], [], [])  # readable once the campaign process has exited
+        os._exit(1)
+
+    threading.Thread(target=watch, name="campaign-watch", daemon=True).start()

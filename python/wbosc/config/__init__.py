@@ -6,6 +6,7 @@ an InputError naming the key, raised before a run starts.
 from __future__ import annotations
 
 import copy
+import math
 import pathlib
 import tomllib
 
@@ -26,6 +27,8 @@ def _check_type(key: str, default, value):
     elif isinstance(default, (int, float)):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(f"config key '{key}' must be a number, got {value!r}")
+        if not math.isfinite(value) or abs(value) > 1e12:
+            raise InputError(f"config key '{key}' must be a finite number of sensible size, got {value!r}")
     elif isinstance(default, str):
         if not isinstance(value, str):
             raise InputError(f"config key '{key}' must be a string, got {value!r}")
@@ -37,6 +40,9 @@ def _check_type(key: str, default, value):
         if default and isinstance(default[0], (int, float)) and not all(
                 isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
             raise InputError(f"config key '{key}' must be a list of numbers")
+        if any(isinstance(v, (int, float)) and not isinstance(v, bool) and not (math.isfinite(v) and abs(v) <= 1e12)
+               for v in value):
+            raise InputError(f"config key '{key}' must hold finite numbers of sensible size, got {value!r}")
 
 
 def merge(defaults: dict, override: dict, prefix: str = "", open_keys: tuple = ()) -> dict:

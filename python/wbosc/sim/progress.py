@@ -5,9 +5,14 @@ import time
 
 
 def run_with_progress(sim, duration: float, quiet: bool = True, steps=None, chunk: float = 1.0) -> None:
-    """Run `duration` seconds in chunks, with a progress bar unless quiet (or the run is short)."""
+    """Run `duration` seconds in chunks, with a progress bar unless quiet (or the run is short).
+    Chunks also when quiet: the C++ loop holds the interpreter, so Ctrl-C takes effect between chunks."""
     if quiet or duration <= 2 * chunk:
-        sim.run(duration)
+        done = 0.0
+        while done < duration - 1e-9 and not sim.fell:
+            step = min(chunk, duration - done)
+            sim.run(step)
+            done += step
         return
     from tqdm import tqdm
 
