@@ -100,7 +100,9 @@ def test_two_runs_into_one_folder_one_finishes_the_other_refuses(tmp_path):
 def test_report_writes_only_into_run_folders(tmp_path):
     out = tmp_path / "run"
     assert cli("run", "drop", "--duration", "0.05", "--out", out).returncode == 0
-    (out / MARKER).unlink()  # no longer recognisably ours
+    (out / MARKER).unlink()  # a run folder of a wbosc before the marker: still recognisably ours
+    assert cli("report", out).returncode == 0
+    (out / "notes.txt").write_text("mine")  # a user's file in it: no longer only what wbosc writes
     before = snapshot(out)
     r = cli("report", out)
     assert one_error_line(r, "not a run folder wbosc wrote"), r.stderr

@@ -41,12 +41,26 @@ def check_output_folder(out, kind: str = "run", flag: str = "--out") -> pathlib.
     return out
 
 
+# what a run folder of wbosc before the marker held: such a folder, with nothing else in it, is ours
+_LEGACY_RUN = {"log.npz", "metrics.json", "config.toml", "index.html", "plots", "world.xml", "video.mp4"}
+
+
 def folder_kind(folder) -> str | None:
     """'run' or 'campaign' for a folder this program wrote, else None."""
+    folder = pathlib.Path(folder)
     try:
-        return json.loads((pathlib.Path(folder) / MARKER).read_text()).get("kind")
+        return json.loads((folder / MARKER).read_text()).get("kind")
     except (OSError, ValueError, AttributeError):
-        return None
+        pass
+    try:
+        names = {p.name for p in folder.iterdir()}
+        plots = folder / "plots"
+        if {"log.npz", "metrics.json", "config.toml"} <= names <= _LEGACY_RUN and (
+                not plots.exists() or all(p.suffix == ".png" for p in plots.iterdir())):
+            return "run"
+    except OSError:
+        pass
+    return None
 
 
 def write_marker(folder, kind: str, **extra) -> None:
