@@ -178,3 +178,51 @@ def test_cli_plan(tmp_path):
     assert png.exists() and png.stat().st_size > 5000
     r = subprocess.run([sys.executable, "-m", "wbosc.cli", "plan", "--kappa", "9"], capture_output=True, text=True)
     assert r.returncode == 2 and "--kappa" in r.stderr
+
+
+def _timing_case(adapt, v0=0.55, nominal=0.3):
+    """Flat ground, h = 0.9 m, stance foot under the CoM, a push that left the CoM moving forward
+    at v0: with the nominal switch 0.3 s away the reversal step is 0.47 m ahead, beyond the 0.35 m
+    reach."""
+    pip = c.PrismaticInvertedPendulum(c.FlatSurface(0.9), 1e-3)
+    p = c.PlannerParams()
+    p.kappa_x = p.kappa_y = 0.0
+    p.adapt_timing = adapt
+    p.min_time_to_switch = 0.05
+    p.max_timing_delay = 0.1
+    now = c.PipState(0.0, v0, -0.02, -0.05)
+    stance = np.array([0.0, 0.07, 0.0])
+    return pip, p, now, stance, c.PhaseSpacePlanner(pip).plan(now, stance, nominal, -1, 0.0, p)
+
+
+def test_adaptive_timing_recovers_a_push_the_fixed_timing_cannot():
+    """Linear pendulum, analytic: ẋ(τ) = v0 cosh(ωτ), and the reversal step lies ẋ coth(ω t′)/ω
+    ahead, so the latest switch whose step is within reach D is τ* = acosh(D ω tanh(ω t′)/v0)/ω.
+    The planner picks τ*, steps exactly D ahead, and the velocity then reverses at t′."""
+    pip, p, now, stance, fixed = _timing_case(adapt=False)
+    w = np.sqrt(G / 0.9)
+    assert fixed.clamped and fixed.timing_shift == 0.0 and fixed.reach_violation > 0.1
+    # with the clamped step the velocity does not reverse: the robot runs away
+    after = pip.integrate(fixed.switch_state, np.array([*fixed.footstep, 0.0]), p.t_prime_x)
+    assert after.dx > 0.1
+    _, _, _, _, adapted = _timing_case(adapt=True)
+    tau = np.arccosh(p.max_step_x * w * np.tanh(w * p.t_prime_x) / 0.55) / w
+    assert 0.3 + adapted.timing_shift == pytest.approx(tau, abs=1e-4)  # 0.160 s instead of 0.3 s
+    assert not adapted.clamped and adapted.reach_violation == 0.0
+    sw = adapted.switch_state
+    assert sw.dx == pytest.approx(0.55 * np.cosh(w * tau), rel=1e-4)
+    assert adapted.footstep[0] - sw.x == pytest.approx(p.max_step_x, abs=1e-4)
+    after = pip.integrate(sw, np.array([*adapted.footstep, 0.0]), p.t_prime_x)
+    assert abs(after.dx) < 2e-4  # the push is recovered: the velocity reverses t′ after the switch
+
+
+def test_adaptive_timing_keeps_the_nominal_timing_when_the_step_is_reachable():
+    _, _, _, _, fixed = _timing_case(adapt=False, v0=0.2)
+    _, _, _, _, adapted = _timing_case(adapt=True, v0=0.2)
+    assert not fixed.clamped and adapted.timing_shift == 0.0
+    assert np.array_equal(fixed.footstep, adapted.footstep)
+    # beyond the window's reach (a push too large even for the earliest switch) it picks the least violation
+    _, p, _, _, hopeless = _timing_case(adapt=True, v0=2.0)
+    _, _, _, _, nominal = _timing_case(adapt=False, v0=2.0)
+    assert hopeless.clamped and hopeless.reach_violation < nominal.reach_violation
+    assert 0.3 + hopeless.timing_shift == pytest.approx(p.min_time_to_switch)

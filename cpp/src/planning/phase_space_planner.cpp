@@ -79,78 +79,126 @@ Eigen::Vector2d PhaseSpacePlanner::reversalVelocity(const PipState& s, const Eig
   return {x_first ? a.dx : b.dx, x_first ? b.dy : a.dy};
 }
 
+void PhaseSpacePlanner::solveAt(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch,
+                                int swing_side, double z_next, const PlannerParams& p, PlanResult& out) const noexcept {
+  const double g = pip_->gravity();
+  const PipState sw = pip_->integrate(now, stance[0], stance[1], stance[2], std::max(0.0, time_to_switch));
+  out.switch_state = sw;
+  out.converged = false;
+  out.iterations = 0;
+  // initial guess: the linear pendulum's velocity-reversal step, x_p = x + ẋ coth(ω t′)/ω
+  const double z0 = std::max(pip_->surface().height(sw.x, sw.y) - z_next, 0.05);
+  const double w = std::sqrt(g / z0);
+  const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
+  const double tx = p.t_prime_x - tc, ty = p.t_prime_y - tc;
+  const PipState sc = coast(sw, tc);
+  Eigen::Vector2d foot(sc.x + sc.dx / (w * std::tanh(w * tx)), sc.y + sc.dy / (w * std::tanh(w * ty)));
+  // Newton with a 2x2 Jacobian (x and y couple through z on curved surfaces): the linear
+  // pendulum's, ∂ẋ(t′)/∂x_p = −ω sinh(ω t′) per axis at the local height, to start, improved by
+  // Broyden's rank-one update after every step (the map is monotonic and nearly linear; on flat
+  // ground the first step is exact). No extra integrations for derivatives.
+  Eigen::Vector2d r = reversalVelocity(sw, foot, z_next, p);
+  Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
+  J(0, 0) = -w * std::sinh(w * tx);
+  J(1, 1) = -w * std::sinh(w * ty);
+  for (int it = 0; it < p.max_iterations; ++it) {
+    out.iterations = it + 1;
+    if (r.cwiseAbs().maxCoeff() < p.tolerance) { out.converged = true; break; }
+    const double det = J.determinant();
+    if (!(std::abs(det) > 1e-18)) break;
+    const Eigen::Vector2d step = -(J.inverse() * r);
+    foot += step;
+    const Eigen::Vector2d r_new = reversalVelocity(sw, foot, z_next, p);
+    const double ss = step.squaredNorm();
+    if (ss > 0.0) J += (r_new - r - J * step) * step.transpose() / ss;
+    r = r_new;
+  }
+  if (!out.converged && r.allFinite() && r.cwiseAbs().maxCoeff() < p.tolerance) out.converged = true;
+  if (!out.converged || !foot.allFinite()) {  // fall back to the linear-pendulum step
+    foot = Eigen::Vector2d(sc.x + sc.dx / (w * std::tanh(w * tx)), sc.y + sc.dy / (w * std::tanh(w * ty)));
+    if (!foot.allFinite()) foot = Eigen::Vector2d(sw.x, sw.y);
+  }
+  // goal bias: x_p = x_reversal + κ (x_switch − x_goal)
+  foot[0] += std::clamp(p.kappa_x * (sw.x - p.goal_x), -p.max_goal_bias, p.max_goal_bias);
+  foot[1] += std::clamp(p.kappa_y * (sw.y - p.goal_y), -p.max_goal_bias, p.max_goal_bias);
+  // the closest reachable step
+  const Eigen::Vector2d raw = foot;
+  foot[0] = std::clamp(foot[0], sw.x - p.max_step_x, sw.x + p.max_step_x);
+  const double lateral = std::clamp(swing_side * (foot[1] - sw.y), p.min_step_y, p.max_step_y);
+  foot[1] = sw.y + swing_side * lateral;
+  const double separation = std::clamp(swing_side * (foot[1] - stance[1]), p.min_foot_separation, p.max_foot_separation);
+  foot[1] = stance[1] + swing_side * separation;
+  out.reach_violation = (foot - raw).norm();
+  if (!std::isfinite(out.reach_violation)) out.reach_violation = 1e9;
+  out.clamped = out.reach_violation > 1e-12;
+  out.footstep = foot;
+}
+
 PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch,
                                    int swing_side, double z_next, const PlannerParams& p) const noexcept {
   PlanResult out;
-  const double g = pip_->gravity();
-  for (double extension = 0.0;; extension += p.extension_step) {
-    out = PlanResult{};
-    out.extension = extension;
-    const PipState sw = pip_->integrate(now, stance[0], stance[1], stance[2], std::max(0.0, time_to_switch + extension));
-    out.switch_state = sw;
-    // initial guess: the linear pendulum's velocity-reversal step, x_p = x + ẋ coth(ω t′)/ω
-    const double z0 = std::max(pip_->surface().height(sw.x, sw.y) - z_next, 0.05);
-    const double w = std::sqrt(g / z0);
-    const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
-    const double tx = p.t_prime_x - tc, ty = p.t_prime_y - tc;
-    const PipState sc = coast(sw, tc);
-    Eigen::Vector2d foot(sc.x + sc.dx / (w * std::tanh(w * tx)), sc.y + sc.dy / (w * std::tanh(w * ty)));
-    // Newton with a 2x2 Jacobian (x and y couple through z on curved surfaces): the linear
-    // pendulum's, ∂ẋ(t′)/∂x_p = −ω sinh(ω t′) per axis at the local height, to start, improved by
-    // Broyden's rank-one update after every step (the map is monotonic and nearly linear; on flat
-    // ground the first step is exact). No extra integrations for derivatives.
-    Eigen::Vector2d r = reversalVelocity(sw, foot, z_next, p);
-    Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
-    J(0, 0) = -w * std::sinh(w * tx);
-    J(1, 1) = -w * std::sinh(w * ty);
-    for (int it = 0; it < p.max_iterations; ++it) {
-      out.iterations = it + 1;
-      if (r.cwiseAbs().maxCoeff() < p.tolerance) { out.converged = true; break; }
-      const double det = J.determinant();
-      if (!(std::abs(det) > 1e-18)) break;
-      const Eigen::Vector2d step = -(J.inverse() * r);
-      foot += step;
-      const Eigen::Vector2d r_new = reversalVelocity(sw, foot, z_next, p);
-      const double ss = step.squaredNorm();
-      if (ss > 0.0) J += (r_new - r - J * step) * step.transpose() / ss;
-      r = r_new;
+  const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
+  double t_switch = std::max(0.0, time_to_switch);
+  solveAt(now, stance, t_switch, swing_side, z_next, p, out);
+  if (p.adapt_timing && out.clamped) {
+    // the window of switch times, and the one closest to nominal whose step is reachable
+    const double lo = std::min(t_switch, std::max(0.0, p.min_time_to_switch));
+    const double hi = t_switch + std::max(0.0, p.max_timing_delay);
+    const int n = std::clamp(p.timing_samples, 2, 64);
+    double best_t = t_switch, best_v = out.reach_violation, best_fit = -1.0;
+    for (int i = 0; i < n; ++i) {
+      const double t = lo + (hi - lo) * i / (n - 1);
+      PlanResult trial;
+      solveAt(now, stance, t, swing_side, z_next, p, trial);
+      if (!trial.clamped) {
+        if (best_fit < 0.0 || std::abs(t - t_switch) < std::abs(best_fit - t_switch)) best_fit = t;
+      } else if (trial.reach_violation < best_v) {
+        best_v = trial.reach_violation;
+        best_t = t;
+      }
     }
-    if (!out.converged && r.allFinite() && r.cwiseAbs().maxCoeff() < p.tolerance) out.converged = true;
-    if (!out.converged || !foot.allFinite()) {  // fall back to the linear-pendulum step
-      foot = Eigen::Vector2d(sc.x + sc.dx / (w * std::tanh(w * tx)), sc.y + sc.dy / (w * std::tanh(w * ty)));
-      if (!foot.allFinite()) foot = Eigen::Vector2d(sw.x, sw.y);
+    if (best_fit >= 0.0) {
+      // bisection between the reachable sample and the nominal side: the reachable switch time
+      // closest to the nominal one (the least change of the gait)
+      double good = best_fit, bad = (best_fit < t_switch) ? std::min(t_switch, best_fit + (hi - lo) / (n - 1))
+                                                        : std::max(t_switch, best_fit - (hi - lo) / (n - 1));
+      for (int it = 0; it < p.timing_iterations; ++it) {
+        const double mid = 0.5 * (good + bad);
+        PlanResult trial;
+        solveAt(now, stance, mid, swing_side, z_next, p, trial);
+        (trial.clamped ? bad : good) = mid;
+      }
+      best_t = good;
     }
-    // goal bias: x_p = x_reversal + κ (x_switch − x_goal)
-    foot[0] += std::clamp(p.kappa_x * (sw.x - p.goal_x), -p.max_goal_bias, p.max_goal_bias);
-    foot[1] += std::clamp(p.kappa_y * (sw.y - p.goal_y), -p.max_goal_bias, p.max_goal_bias);
-    // the closest reachable step
-    const Eigen::Vector2d raw = foot;
-    foot[0] = std::clamp(foot[0], sw.x - p.max_step_x, sw.x + p.max_step_x);
-    const double lateral = std::clamp(swing_side * (foot[1] - sw.y), p.min_step_y, p.max_step_y);
-    foot[1] = sw.y + swing_side * lateral;
-    const double separation = std::clamp(swing_side * (foot[1] - stance[1]), p.min_foot_separation, p.max_foot_separation);
-    foot[1] = stance[1] + swing_side * separation;
-    out.clamped = (foot - raw).norm() > 1e-12;
-    out.footstep = foot;
-    // where the velocity reverses (with the final step), and the velocity at the following switch
-    if (p.want_path) {
-      Eigen::Vector2d pos;
-      reversalVelocity(sw, foot, z_next, p, &pos);
-      out.velocity_reversal = pos;
+    if (best_t != t_switch) {
+      t_switch = best_t;
+      solveAt(now, stance, t_switch, swing_side, z_next, p, out);
+      out.timing_shift = t_switch - std::max(0.0, time_to_switch);
     }
-    bool too_slow = false;
-    if (p.min_switch_velocity > 0.0) {
-      const PipState next = pip_->integrate(coast(sw, tc), foot[0], foot[1], z_next, std::max(0.0, p.step_period - tc));
+  }
+  // the hybrid rule: extend the swing while the velocity at the following switch would be too small
+  if (p.min_switch_velocity > 0.0) {
+    for (double extension = 0.0;; extension += p.extension_step) {
+      if (extension > 0.0) solveAt(now, stance, t_switch + extension, swing_side, z_next, p, out);
+      out.extension = extension;
+      const PipState next = pip_->integrate(coast(out.switch_state, tc), out.footstep[0], out.footstep[1], z_next,
+                                            std::max(0.0, p.step_period - tc));
       out.next_switch_velocity = {next.dx, next.dy};
-      too_slow = out.next_switch_velocity.norm() < p.min_switch_velocity;
+      const bool too_slow = out.next_switch_velocity.norm() < p.min_switch_velocity;
+      if (!too_slow || extension + p.extension_step > p.max_extension + 1e-12) break;
     }
-    if (!too_slow || extension + p.extension_step > p.max_extension + 1e-12) break;
+  }
+  // where the velocity reverses (with the final step)
+  if (p.want_path) {
+    Eigen::Vector2d pos;
+    reversalVelocity(out.switch_state, out.footstep, z_next, p, &pos);
+    out.velocity_reversal = pos;
   }
   if (!p.want_path) return out;
   // predicted path: before the switch (stance foot) and after it (the planned foot)
   const int half = PlanResult::kPath / 2;
   PipState s = now;
-  const double t_sw = std::max(0.0, time_to_switch + out.extension);
+  const double t_sw = std::max(0.0, time_to_switch + out.timing_shift + out.extension);
   for (int i = 0; i < half; ++i) {
     const double t = t_sw * i / (half - 1);
     if (i > 0) s = pip_->integrate(s, stance[0], stance[1], stance[2], t_sw / (half - 1));
@@ -158,7 +206,6 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
   }
   s = out.switch_state;
   const double t_after = std::max(p.t_prime_x, p.t_prime_y);
-  const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
   for (int i = 0; i < half; ++i) {
     if (i > 0) {  // the coast through double support first, then the pendulum on the new foot
       const double t0 = t_after * (i - 1) / (half - 1), t1 = t_after * i / (half - 1);

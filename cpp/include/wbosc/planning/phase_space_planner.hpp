@@ -120,6 +120,16 @@ struct PlannerParams {
   // support, lifting transition), in which the dual-support controller leaves the CoM's
   // horizontal motion free. t′ and the step period still count from the switch (0: off).
   double dual_time = 0.0;
+  // Adaptive step timing (beyond the paper, after Khadiv et al. 2016): when the velocity-reversal
+  // step for the nominal switch time is out of reach (clamped), the planner moves the switch to
+  // the time closest to the nominal one, within [min_time_to_switch from now, nominal +
+  // max_timing_delay], at which the step is reachable (bisection on the reach violation; the
+  // least violation where none is reachable). Off: Table II's fixed timing.
+  bool adapt_timing = false;
+  double min_time_to_switch = 0.05;            // s from now: the swing leg cannot land sooner
+  double max_timing_delay = 0.0;               // s: the latest switch after the nominal one
+  int timing_samples = 8;                      // switch times sampled over the window (then bisection)
+  int timing_iterations = 12;                  // bisection steps toward the reachability boundary
 };
 
 struct PlanResult {
@@ -127,6 +137,8 @@ struct PlanResult {
   int iterations = 0;
   bool clamped = false;
   double extension = 0.0;                      // s added to the swing by the hybrid rule
+  double timing_shift = 0.0;                   // s the switch moved by adaptive timing (< 0: earlier)
+  double reach_violation = 0.0;                // m the velocity-reversal step lay beyond reach (0: reachable)
   PipState switch_state;                       // predicted state at the switch (♢ of Fig. 4)
   Eigen::Vector2d footstep = Eigen::Vector2d::Zero();
   Eigen::Vector2d velocity_reversal = Eigen::Vector2d::Zero();  // predicted (x, y) when ẋ, ẏ = 0 (with want_path)
@@ -145,6 +157,10 @@ class PhaseSpacePlanner {
                   double z_next, const PlannerParams& p) const noexcept;
 
  private:
+  // the step for a switch `time_to_switch` from now (Newton, goal bias, reach clamp), without the
+  // hybrid rule, timing adaptation or path
+  void solveAt(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch, int swing_side,
+               double z_next, const PlannerParams& p, PlanResult& out) const noexcept;
   // velocities (ẋ at t′x, ẏ at t′y) after the switch for a footstep; also the positions there
   Eigen::Vector2d reversalVelocity(const PipState& s, const Eigen::Vector2d& foot, double z, const PlannerParams& p,
                                    Eigen::Vector2d* position = nullptr) const noexcept;
