@@ -64,6 +64,10 @@ def walking_options(info, hume_cfg, params):
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
     pp.dual_time = params.get("dual_time", pl.get("dual_time", 0.0))
+    # adaptive step timing (off: Table II's fixed timing); min_time_to_switch is the shortest landing
+    pp.adapt_timing = bool(params.get("adapt_timing", pl.get("adapt_timing", False)))
+    pp.max_timing_delay = params.get("max_timing_delay", pl.get("max_timing_delay", 0.0))
+    pp.min_time_to_switch = params.get("min_landing_time", pl.get("min_landing_time", 0.08))
     pp.goal_x, pp.goal_y = params["goal"]
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
     o.planner = pp
@@ -211,7 +215,9 @@ def parameters(mode: str = "balance") -> dict:
     pl = hc["planner"]
     p = {"kappa": list(pl["kappa"]), "t_prime": list(pl["t_prime"]), "dual_time": pl.get("dual_time", 0.0),
          "rate_lead": pl.get("rate_lead", 0.0), "settle_time": hc.get("estimator", {}).get("settle_time", 0.0),
-         "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"])}
+         "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"]),
+         "adapt_timing": pl.get("adapt_timing", False), "max_timing_delay": pl.get("max_timing_delay", 0.0),
+         "min_landing_time": pl.get("min_landing_time", 0.08)}
     if mode == "terrain":
         t = terrain_params()
         p.update(goal_speed=t["goal_speed"], edge_lift=t["edge_lift"], edge_keepout=t["edge_keepout"])
