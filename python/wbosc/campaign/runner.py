@@ -98,7 +98,8 @@ def run(spec: Spec, folder, jobs: int | None = None, ray: str | None = None, kee
     with path_lock(folder, "campaign"):
         folder = check_folder(spec, folder)
         t0 = time.perf_counter()
-        executor = make_executor(jobs, ray)
+        finished = {r["run"] for r in read_rows(folder) if r.get("status") != "error"} if folder.exists() else set()
+        executor = make_executor(jobs, ray) if set(range(spec.runs)) - finished else None  # before any write
         start = time.perf_counter() - t0
         try:
             folder.mkdir(parents=True, exist_ok=True)
@@ -107,11 +108,13 @@ def run(spec: Spec, folder, jobs: int | None = None, ray: str | None = None, kee
             write_marker(folder, "campaign", name=spec.name, identity=spec.identity())
             done = _tidy_results(folder, spec.runs)
             todo = [i for i in range(spec.runs) if i not in done]
-            spec_dict = spec.to_dict()
-            args_of = lambda i: (spec_dict, i, str(folder), keep, video)  # noqa: E731
-            _loop(spec, folder, executor, args_of, todo, done, quiet)
+            if executor is not None:
+                spec_dict = spec.to_dict()
+                args_of = lambda i: (spec_dict, i, str(folder), keep, video)  # noqa: E731
+                _loop(spec, folder, executor, args_of, todo, done, quiet)
         finally:
-            executor.close()
+            if executor is not None:
+                executor.close()
         timing = {"start_s": start, "wall_s": time.perf_counter() - t0, "runs_done": len(todo)}
         if report:
             from . import report as report_mod
