@@ -183,3 +183,71 @@ def test_model_error_changes_the_world_robot_only():
     assert m1.body_mass[torso] == pytest.approx(1.05 * 1.1 * m0.body_mass[torso])
     assert np.allclose(m1.body_ipos[torso] - m0.body_ipos[torso], [0.01, -0.005, 0.0])
     assert info.robot_model().total_mass == pytest.approx(float(m0.body_mass[1:].sum()), rel=1e-6)
+
+
+def test_faults_reach_the_sensors_and_motors_as_configured():
+    """[faults] on the world side (what the robot receives; the robot's reaction is tests/test_faults.py)."""
+    faults = {"mocap_outage": {"enabled": True, "start": 0.2, "duration": 0.1},
+              "gyro": {"enabled": True, "start": 0.4, "duration": 0.05, "mode": "spike", "axis": "y", "value": 7.0},
+              "contact": {"enabled": True, "start": 0.5, "duration": 0.2, "foot": "left", "stuck": "closed"},
+              "encoder": {"enabled": True, "start": 0.6, "duration": 0.0, "joint": "l_hip"},
+              "torque_limit": {"enabled": True, "start": 0.3, "duration": 0.4, "joint": "r_knee", "scale": 0.5}}
+    info = hume()
+    cfg = C.merge(C.merge(W.default_world_config(), {"planarizer": {"enabled": True}}), {"faults": faults})
+    q0 = stand.start_pose(info, stand.DEFAULTS)
+    sim = W.make_simulation(cfg, info, q0, seed=0, support_time=1.0)
+    robot = _core.RecordingRobot(6)
+    robot.torque = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 120.0])  # more than half the right knee's 150 N m
+    sim.set_recording_robot(robot)
+    sim.run(1.0)
+    cols = {n: i for i, n in enumerate(_core.RecordingRobot.columns)}
+    rows = robot.rows()
+    rec = {n: rows[:, i] for n, i in cols.items()}
+    t, fresh = rec["time"], rec["mocap_fresh"] > 0
+    stamp = rec["mocap_stamp"]
+    # the outage: frames keep arriving, with no LED visible, for exactly the frames captured in it
+    out = fresh & (stamp >= 0.2) & (stamp < 0.3)
+    assert out.sum() > 40 and (rec["visible_leds"][out] == 0).all()
+    assert (rec["visible_leds"][fresh & ((stamp < 0.2 - 1e-3) | (stamp > 0.3 + 1e-3))] > 0).all()
+    # the spike: +7 rad/s on y in the samples taken in its window, not elsewhere
+    _, first = np.unique(rec["imu_stamp"], return_index=True)
+    g, gs = rec["gyro_y"][first], rec["imu_stamp"][first]
+    inside = (gs >= 0.4) & (gs < 0.45)
+    assert np.abs(g[inside] - 7.0).max() < 0.5 and np.abs(g[(gs > 0.1) & ~inside]).max() < 0.5
+    # the left switch reads closed while stuck; the held robot's left foot is in the air, open otherwise
+    js = rec["joint_stamp"]
+    stuck = (t >= 0.5 + 0.001) & (t < 0.7)
+    assert (rec["contact0"][stuck] == 1).all() and (rec["contact0"][((t > 0.1) & (t < 0.49)) | (t >= 0.71)] == 0).all()
+    # the frozen encoder repeats one reading, bit for bit; the others keep their noise
+    frozen = js >= 0.6
+    assert frozen.sum() > 500 and np.unique(rec["q1"][frozen]).size == 1
+    assert np.unique(rec["q0"][frozen]).size > 500
+    # the weak motor: the right knee's motor torque within 75 N m while the fault lasts, beyond it after
+    log = sim.log()
+    tl = log["time"][:, 0]
+    tau = log["motor_torque"][:, 5]
+    win = (tl > 0.3 + 1e-3) & (tl < 0.7)  # a row logs the motor torque of the step before it
+    assert np.abs(tau[win]).max() <= 75.0 + 1e-9 and np.abs(tau[tl >= 0.75]).max() > 80.0
+    # the world's record: each fault as it first applied, and the log channel of active faults
+    inj = W.outcome_metrics(sim)["faults_injected"]
+    assert [(e["name"], e["where"]) for e in sorted(inj, key=lambda e: e["time_s"])] == [
+        ("mocap_outage", None), ("torque_limit", "r_knee"), ("gyro_spike", "y"), ("contact_stuck_closed", "left"),
+        ("encoder_frozen", "l_hip")]
+    assert [e["time_s"] for e in sorted(inj, key=lambda e: e["time_s"])] == pytest.approx([0.2, 0.3, 0.4, 0.5, 0.6], abs=4e-4)
+    bits = log["faults_active"][:, 0].astype(int)
+    names = _core.fault_names()
+    assert (bits[(tl >= 0.21) & (tl < 0.29)] & (1 << names.index("mocap_outage"))).all()
+    assert not (bits[tl >= 0.31] & (1 << names.index("mocap_outage"))).any()
+
+
+@pytest.mark.parametrize("override, words", [
+    ({"faults": {"gyro": {"mode": "wobble"}}}, "faults.gyro.mode 'wobble'"),
+    ({"faults": {"contact": {"foot": "middle"}}}, "faults.contact.foot 'middle'"),
+    ({"faults": {"encoder": {"joint": "l_ankle"}}}, "faults.encoder.joint 'l_ankle'"),
+    ({"faults": {"mocap_outage": {"enabled": True, "duration": 0.0}}}, "faults.mocap_outage.duration"),
+    ({"faults": {"torque_limit": {"start": -1.0}}}, "faults.torque_limit.start"),
+    ({"faults": {"torque_limit": {"scale": 1.5}}}, "faults.torque_limit.scale"),
+])
+def test_bad_fault_configuration_is_rejected_before_running(override, words):
+    with pytest.raises(InputError, match=words.replace("[", r"\[").replace(".", r"\.")):
+        stand.simulate(duration=0.1, world=override)

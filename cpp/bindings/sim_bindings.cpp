@@ -60,6 +60,17 @@ class RecordingRobot : public wbosc::RobotSoftware {
   Eigen::VectorXd torque_;
   bool swing_ = false;
 };
+nb::list faultList(const wbosc::FaultLog& log) {
+  nb::list out;
+  for (int i = 0; i < log.size(); ++i) {
+    nb::dict d;
+    d["name"] = wbosc::faultName(log[i].fault);
+    d["index"] = log[i].index;
+    d["time"] = log[i].time;
+    out.append(d);
+  }
+  return out;
+}
 }  // namespace
 
 void bindSim(nb::module_& mod) {
@@ -133,11 +144,25 @@ void bindSim(nb::module_& mod) {
   F(contact_threshold) F(contact_debounce)
 #undef F
 
+  nb::class_<s::FaultConfig> fcfg(mod, "FaultConfig", "Faults the world injects (see simulation.hpp, docs/world.md).");
+  fcfg.def(nb::init<>());
+#define F(name) fcfg.def_rw(#name, &s::FaultConfig::name);
+  F(mocap_outage) F(mocap_outage_start) F(mocap_outage_duration) F(gyro) F(gyro_start) F(gyro_duration) F(gyro_value)
+  F(gyro_saturate) F(gyro_axis) F(contact) F(contact_start) F(contact_duration) F(contact_foot) F(contact_closed)
+  F(encoder) F(encoder_start) F(encoder_duration) F(encoder_joint) F(torque_limit) F(torque_limit_start)
+  F(torque_limit_duration) F(torque_limit_scale) F(torque_limit_joint)
+#undef F
+  mod.def("fault_names", [] {
+    std::vector<std::string> out;
+    for (int i = 0; i < static_cast<int>(wbosc::Fault::kCount); ++i) out.emplace_back(wbosc::faultName(static_cast<wbosc::Fault>(i)));
+    return out;
+  }, "Fault names by code (bit k of the faults_active channel and of the robots' fault_flags telemetry).");
+
   nb::class_<s::SimConfig> cfg(mod, "SimConfig");
   cfg.def(nb::init<>());
 #define F(name) cfg.def_rw(#name, &s::SimConfig::name);
   F(joints) F(leds) F(feet) F(foot_geoms) F(seas) F(torso) F(servo_period) F(link_delay) F(torque_rate) F(stance_gains)
-  F(swing_gains) F(sensors) F(pushes) F(support_time) F(log_rate) F(seed) F(ideal_torque) F(truth_to_robot)
+  F(swing_gains) F(sensors) F(faults) F(pushes) F(support_time) F(log_rate) F(seed) F(ideal_torque) F(truth_to_robot)
 #undef F
 
   using wbosc::StateEstimator;
@@ -221,6 +246,15 @@ void bindSim(nb::module_& mod) {
       },
       "model"_a, "led_pattern"_a, "samples"_a = 5000);
 
+  using wbosc::FaultMonitorOptions;
+  nb::class_<FaultMonitorOptions> fmo(mod, "FaultMonitorOptions", "The robot's fault checks (fault_monitor.hpp).");
+  fmo.def(nb::init<>());
+#define F(name) fmo.def_rw(#name, &FaultMonitorOptions::name);
+  F(enabled) F(mocap_stale_time) F(mocap_timeout) F(gyro_range) F(gyro_jump) F(gyro_reject_max) F(contact_time)
+  F(contact_height) F(touch_height) F(encoder_slip) F(spring_stiffness) F(stiffness_margin) F(torque_error)
+  F(torque_error_time) F(safe_damping)
+#undef F
+
   using wbosc::StandOptions;
   nb::class_<StandOptions> so(mod, "StandOptions");
   so.def(nb::init<>());
@@ -228,12 +262,14 @@ void bindSim(nb::module_& mod) {
   F(urdf) F(armature) F(left_foot) F(right_foot) F(led_pattern) F(kp) F(ki) F(kd) F(com_height)
   F(internal_force) F(internal_force_gain) F(internal_force_feedback) F(internal_force_statics) F(torque_limit)
   F(release_time) F(dt) F(estimator_lambda) F(use_truth_state) F(ellipse_ax) F(ellipse_az) F(ellipse_period)
-  F(ellipse_start) F(left_normal) F(right_normal) F(friction)
+  F(ellipse_start) F(left_normal) F(right_normal) F(friction) F(faults)
 #undef F
 
   using wbosc::StandBehavior;
   nb::class_<StandBehavior>(mod, "StandBehavior", "Robot software of the stand experiment (estimator + dual-support WBOSC).")
       .def(nb::init<StandOptions>(), "options"_a)
+      .def_prop_ro("faults_detected", [](const StandBehavior& r) { return faultList(*r.faultLog()); })
+      .def_prop_ro("safe_state", &StandBehavior::safeState)
       .def_prop_ro_static("telemetry_names", [](nb::handle) {
         std::vector<std::string> out;
         for (int i = 0; i < StandBehavior::kTelemetry; ++i) out.emplace_back(StandBehavior::telemetryName(i));
@@ -273,11 +309,13 @@ void bindSim(nb::module_& mod) {
   F(urdf) F(armature) F(led_pattern) F(estimator_lambda) F(use_truth_state) F(transition) F(lifting) F(landing)
   F(dual_support) F(lift_height) F(touchdown_speed) F(max_late) F(plan_fraction) F(planner_rate_lead) F(estimator_settle_time) F(planner) F(com_height) F(surface)
   F(surface_rise) F(surface_x0) F(surface_x1) F(surface_x2) F(surface_x3) F(goal_speed) F(goal_x_end) F(true_ground) F(swing_quintic) F(edge_lift) F(edge_keepout) F(dual_gains)
-  F(single_gains) F(torque_limit_stance) F(release_time) F(dt) F(foot_radius) F(first_swing_left)
+  F(single_gains) F(torque_limit_stance) F(release_time) F(dt) F(foot_radius) F(first_swing_left) F(faults)
 #undef F
   nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")
       .def(nb::init<WalkingOptions>(), "options"_a)
       .def_prop_ro("steps", &wbosc::WalkingBehavior::steps)
+      .def_prop_ro("faults_detected", [](const wbosc::WalkingBehavior& r) { return faultList(*r.faultLog()); })
+      .def_prop_ro("safe_state", &wbosc::WalkingBehavior::safeState)
       .def_prop_ro_static("telemetry_names", [](nb::handle) {
         std::vector<std::string> out;
         for (int i = 0; i < wbosc::WalkingBehavior::kTelemetry; ++i) out.emplace_back(wbosc::WalkingBehavior::telemetryName(i));
@@ -326,6 +364,37 @@ void bindSim(nb::module_& mod) {
       .def_prop_ro("qvel", &s::Simulation::qvel)
       .def_prop_ro("rotor_angles", &s::Simulation::rotorAngles)
       .def_prop_ro("fell", &s::Simulation::fell)
+      .def_prop_ro("diverged", &s::Simulation::diverged)
+      .def_prop_ro("diverged_time",
+                   [](const s::Simulation& sim) -> std::optional<double> {
+                     if (!sim.diverged()) return std::nullopt;
+                     return sim.divergedTime();
+                   })
+      .def_prop_ro("divergence_reason", &s::Simulation::divergenceReason)
+      .def_prop_ro("physics_warnings",
+                   [](const s::Simulation& sim) {
+                     // MuJoCo's warning counters: one entry per warning type seen
+                     nb::list out;
+                     const std::vector<int> counts = sim.warningCounts();
+                     for (int i = 0; i < static_cast<int>(counts.size()); ++i) {
+                       if (counts[static_cast<std::size_t>(i)] == 0) continue;
+                       nb::dict d;
+                       d["warning"] = s::Simulation::warningName(i);
+                       d["count"] = counts[static_cast<std::size_t>(i)];
+                       d["text"] = sim.warningText(i);
+                       out.append(d);
+                     }
+                     return out;
+                   })
+      .def_prop_ro("physics_messages", &s::Simulation::physicsMessages)
+      .def_prop_ro("physics_message_count", &s::Simulation::physicsMessageCount)
+      .def_prop_ro("faults_injected", [](const s::Simulation& sim) { return faultList(sim.faultsInjected()); })
+      .def_prop_ro("robot_faults",
+                   [](const s::Simulation& sim) -> std::optional<nb::list> {
+                     const wbosc::FaultLog* log = sim.robotFaults();
+                     if (!log) return std::nullopt;
+                     return faultList(*log);
+                   })
       .def_prop_ro("timing",
                    [](const s::Simulation& sim) {
                      const auto& t = sim.timing();

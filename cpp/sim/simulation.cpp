@@ -6,7 +6,10 @@
 #include <boost/random/normal_distribution.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstdio>
+#include <mutex>
 #include <stdexcept>
 
 namespace wbosc::sim {
@@ -33,6 +36,55 @@ void requireRate(double rate, const char* what) {
 void requireNonNegative(double x, const char* what) {
   if (!(x >= 0.0) || !std::isfinite(x)) fail(std::string(what) + " must be a finite value >= 0");
 }
+
+// MuJoCo's warning callback is process-global; the Simulation stepping on this thread receives
+// it (several Simulations may step at once on other threads). Without one, the warning goes to
+// the callback installed before ours, else to stderr (never to MUJOCO_LOG.TXT in the user's
+// working directory).
+thread_local Simulation* t_stepping = nullptr;
+std::atomic<void (*)(const char*)> g_previous_warning{nullptr};
+
+void onMujocoWarning(const char* msg) {
+  if (t_stepping) {
+    t_stepping->recordWarning(msg);
+  } else if (auto prev = g_previous_warning.load()) {
+    prev(msg);
+  } else {
+    std::fprintf(stderr, "MuJoCo warning: %s\n", msg);
+  }
+}
+
+void installWarningHandler() {
+  static std::mutex mutex;
+  std::lock_guard<std::mutex> lock(mutex);
+  if (mju_user_warning != &onMujocoWarning) {
+    g_previous_warning.store(mju_user_warning);
+    mju_user_warning = &onMujocoWarning;
+  }
+}
+
+// Routes this thread's MuJoCo warnings to `sim` while in scope.
+class SteppingScope {
+ public:
+  explicit SteppingScope(Simulation* sim) : previous_(t_stepping) {
+    installWarningHandler();
+    t_stepping = sim;
+  }
+  ~SteppingScope() { t_stepping = previous_; }
+  SteppingScope(const SteppingScope&) = delete;
+  SteppingScope& operator=(const SteppingScope&) = delete;
+
+ private:
+  Simulation* previous_;
+};
+
+bool window(bool on, double start, double duration, double t) {
+  return on && t >= start - 1e-12 && (duration <= 0.0 || t < start + duration - 1e-12);
+}
+
+// MuJoCo's own bound for a bad state value (mjMAXVAL in engine_core_util)
+constexpr double kHuge = 1e10;
+bool bad(double x) { return !(std::abs(x) < kHuge); }
 
 }  // namespace
 
@@ -77,6 +129,22 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
     fail("sensors.mocap.occlusion_probability must be in [0, 1]");
   for (const auto& p : cfg_.pushes)
     if (!(p.duration > 0.0) || !(p.start >= 0.0) || !p.force.allFinite()) fail("pushes: each push needs start >= 0, duration > 0 and a finite force");
+  const FaultConfig& fc = cfg_.faults;
+  for (auto [on, start, duration, n] : {std::tuple{fc.mocap_outage, fc.mocap_outage_start, fc.mocap_outage_duration, "faults.mocap_outage"},
+                                        {fc.gyro, fc.gyro_start, fc.gyro_duration, "faults.gyro"},
+                                        {fc.contact, fc.contact_start, fc.contact_duration, "faults.contact"},
+                                        {fc.encoder, fc.encoder_start, fc.encoder_duration, "faults.encoder"},
+                                        {fc.torque_limit, fc.torque_limit_start, fc.torque_limit_duration, "faults.torque_limit"}})
+    if (on && (!(start >= 0.0) || !std::isfinite(start) || !std::isfinite(duration)))
+      fail(std::string(n) + ": start must be a finite time >= 0 and duration finite");
+  if (fc.gyro && (!std::isfinite(fc.gyro_value) || fc.gyro_axis < 0 || fc.gyro_axis > 2))
+    fail("faults.gyro: value must be finite and axis 0, 1 or 2");
+  if (fc.contact && (fc.contact_foot < 0 || fc.contact_foot >= static_cast<int>(cfg_.feet.size())))
+    fail("faults.contact: no such foot");
+  if (fc.encoder && (fc.encoder_joint < 0 || fc.encoder_joint >= nj_)) fail("faults.encoder: no such joint");
+  if (fc.torque_limit && (fc.torque_limit_joint < 0 || fc.torque_limit_joint >= nj_ ||
+                          !(fc.torque_limit_scale >= 0.0 && fc.torque_limit_scale <= 1.0)))
+    fail("faults.torque_limit: no such joint, or scale outside [0, 1]");
   // the longest delay must fit the fixed-capacity queues
   const double longest = std::max({cfg_.link_delay + s.mocap_delay, cfg_.link_delay + s.imu_delay});
   if (longest * std::max({s.joint_rate, s.imu_rate, s.mocap_rate, s.contact_rate}) > 60.0)
@@ -93,6 +161,9 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   m_ = mj_loadXML("world.xml", &vfs, err, sizeof(err));
   mj_deleteVFS(&vfs);
   if (!m_) fail(std::string("world model is malformed: ") + err);
+  // a diverged state stops the run here (diverged()); MuJoCo's automatic reset to the reference
+  // pose would hide it and continue from a state the log cannot explain
+  m_->opt.disableflags |= mjDSBL_AUTORESET;
   d_ = mj_makeData(m_);
   const double dt = m_->opt.timestep;
   if (cfg_.servo_period < dt * 0.999) fail("latency.servo_period must be at least the physics timestep");
@@ -153,6 +224,7 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   addChannel("mocap_visible_leds", 1);
   addChannel("contact_switch", static_cast<int>(cfg_.feet.size()));
   addChannel("qpos", m_->nq);  // the full MuJoCo state, for video rendered from the log
+  addChannel("faults_active", 1);  // bit k: world fault k (wbosc::Fault) applied at this row
 }
 
 Simulation::~Simulation() {
@@ -161,6 +233,66 @@ Simulation::~Simulation() {
 }
 
 void Simulation::addChannel(const std::string& name, int width) { log_.push_back({name, width, {}}); }
+
+void Simulation::recordWarning(const char* text) {
+  ++message_count_;
+  if (messages_.size() < 32) messages_.emplace_back(text ? text : "");
+}
+
+std::vector<int> Simulation::warningCounts() const {
+  std::vector<int> out(mjNWARNING);
+  for (int i = 0; i < mjNWARNING; ++i) out[static_cast<std::size_t>(i)] = d_->warning[i].number;
+  return out;
+}
+
+std::string Simulation::warningName(int type) {
+  static const char* names[] = {"inertia", "contactfull", "cnstrfull", "badqpos", "badqvel", "badqacc", "badctrl"};
+  static_assert(mjWARN_INERTIA == 0 && mjWARN_CONTACTFULL == 1 && mjWARN_CNSTRFULL == 2 && mjWARN_BADQPOS == 3 &&
+                mjWARN_BADQVEL == 4 && mjWARN_BADQACC == 5 && mjWARN_BADCTRL == 6 && mjNWARNING == 7);
+  return type >= 0 && type < mjNWARNING ? names[type] : "unknown";
+}
+
+std::string Simulation::warningText(int type) const {
+  if (type < 0 || type >= mjNWARNING || d_->warning[type].number == 0) return "";
+  return mju_warningText(type, static_cast<size_t>(d_->warning[type].lastinfo));
+}
+
+void Simulation::checkDivergence(double t_step) {
+  const char* reason = nullptr;
+  for (int w : {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC})
+    if (d_->warning[w].number > 0) { reason = w == mjWARN_BADQPOS ? "mujoco_badqpos" : w == mjWARN_BADQVEL ? "mujoco_badqvel" : "mujoco_badqacc"; break; }
+  if (!reason) {
+    for (int i = 0; i < m_->nq && !reason; ++i) if (bad(d_->qpos[i])) reason = "state_qpos";
+    for (int i = 0; i < m_->nv && !reason; ++i) if (bad(d_->qvel[i]) || bad(d_->qacc[i])) reason = "state_qvel";
+    for (int j = 0; j < nj_ && !reason; ++j)
+      if (bad(sea_[static_cast<std::size_t>(j)].angle()) || bad(sea_[static_cast<std::size_t>(j)].velocity())) reason = "state_rotor";
+  }
+  if (!reason) return;
+  diverged_ = true;
+  diverged_time_ = t_step;
+  divergence_reason_ = reason;
+}
+
+unsigned Simulation::activeFaults(double t) {
+  const FaultConfig& f = cfg_.faults;
+  unsigned on = 0;
+  auto set = [&](Fault k, bool active, int index) {
+    if (!active) return;
+    const unsigned bit = 1u << static_cast<int>(k);
+    on |= bit;
+    if (!(faults_seen_ & bit)) {
+      faults_seen_ |= bit;
+      injected_.add(k, index, t);
+    }
+  };
+  set(Fault::kMocapOutage, window(f.mocap_outage, f.mocap_outage_start, f.mocap_outage_duration, t), -1);
+  set(f.gyro_saturate ? Fault::kGyroSaturation : Fault::kGyroSpike, window(f.gyro, f.gyro_start, f.gyro_duration, t), f.gyro_axis);
+  set(f.contact_closed ? Fault::kContactStuckClosed : Fault::kContactStuckOpen,
+      window(f.contact, f.contact_start, f.contact_duration, t), f.contact_foot);
+  set(Fault::kEncoderFrozen, window(f.encoder, f.encoder_start, f.encoder_duration, t), f.encoder_joint);
+  set(Fault::kTorqueLimit, window(f.torque_limit, f.torque_limit_start, f.torque_limit_duration, t), f.torque_limit_joint);
+  return on;
+}
 
 double Simulation::time() const { return d_->time; }
 double Simulation::gauss(double std) { return std * boost::random::normal_distribution<double>(0.0, 1.0)(rng_); }
@@ -176,7 +308,11 @@ void Simulation::setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qv
   if (qpos.size() != m_->nq || qvel.size() != m_->nv)
     fail("setState: qpos needs " + std::to_string(m_->nq) + " and qvel " + std::to_string(m_->nv) + " entries");
   if (!qpos.allFinite() || !qvel.allFinite()) fail("setState: non-finite state");
-  mj_resetData(m_, d_);
+  const SteppingScope scope(this);
+  mj_resetData(m_, d_);  // also clears MuJoCo's warning counters
+  diverged_ = false;
+  diverged_time_ = std::nan("");
+  divergence_reason_.clear();
   for (int i = 0; i < m_->nq; ++i) d_->qpos[i] = qpos[i];
   for (int i = 0; i < m_->nv; ++i) d_->qvel[i] = qvel[i];
   for (int j = 0; j < nj_; ++j) sea_[j].setState(d_->qpos[qadr_[j]], d_->qvel[dadr_[j]]);  // unloaded springs
@@ -189,6 +325,10 @@ void Simulation::setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qv
 
 void Simulation::sampleSensors(double t) {
   const SensorConfig& s = cfg_.sensors;
+  const FaultConfig& fc = cfg_.faults;
+  const unsigned was_active = faults_active_;
+  faults_active_ = activeFaults(t);
+  auto active = [&](Fault k) { return (faults_active_ >> static_cast<int>(k)) & 1u; };
   // joint-level sensors (the DSPs use their own joint's values at once; the central PC later)
   for (int j = 0; j < nj_; ++j) {
     // the torque sensor measures the spring's deflection
@@ -211,6 +351,18 @@ void Simulation::sampleSensors(double t) {
       msg.qm[j] = sea_[j].angle() + gauss(s.motor_noise);
       msg.dqm[j] = sea_[j].velocity();
     }
+    if (active(Fault::kEncoderFrozen)) {
+      // a frozen link encoder repeats one reading (its DSP differentiates it to zero)
+      const int j = fc.encoder_joint;
+      if (!((was_active >> static_cast<int>(Fault::kEncoderFrozen)) & 1u) || !encoder_held_) {
+        frozen_q_ = msg.q[j];
+        encoder_held_ = true;
+      }
+      msg.q[j] = frozen_q_;
+      msg.dq[j] = 0.0;
+    } else {
+      encoder_held_ = false;
+    }
     joint_q_.push(t + cfg_.link_delay, msg);
   }
   if (t >= next_imu_ - 1e-12) {
@@ -223,6 +375,8 @@ void Simulation::sampleSensors(double t) {
       msg.gyro[k] = d_->sensordata[imu_gyro_adr_ + k] + gyro_bias_[k] + gauss(s.gyro_noise);
       msg.accel[k] = d_->sensordata[imu_accel_adr_ + k] + gauss(s.accel_noise);
     }
+    if (active(Fault::kGyroSpike)) msg.gyro[fc.gyro_axis] += fc.gyro_value;
+    if (active(Fault::kGyroSaturation)) msg.gyro[fc.gyro_axis] = fc.gyro_value;
     imu_q_.push(t + s.imu_delay + cfg_.link_delay, msg);
   }
   if (t >= next_mocap_ - 1e-12 && !led_site_.empty()) {
@@ -235,6 +389,7 @@ void Simulation::sampleSensors(double t) {
       for (int i = 0; i < msg.n; ++i) {
         msg.visible[i] = uniform_(rng_) >= s.occlusion_probability;
         for (int k = 0; k < 3; ++k) msg.led[i][k] = d_->site_xpos[3 * led_site_[i] + k] + gauss(s.mocap_noise);
+        if (active(Fault::kMocapOutage)) msg.visible[i] = false;  // the outage: no LED seen
         if (!msg.visible[i]) msg.led[i].setConstant(std::nan(""));  // an occluded LED is absent
       }
       mocap_q_.push(t + s.mocap_delay, msg);  // PhaseSpace reaches the PC over UDP, not EtherCAT
@@ -256,6 +411,8 @@ void Simulation::sampleSensors(double t) {
       }
       msg.contact[c] = contact_state_[c];
     }
+    if (active(Fault::kContactStuckOpen)) msg.contact[static_cast<std::size_t>(fc.contact_foot)] = false;
+    if (active(Fault::kContactStuckClosed)) msg.contact[static_cast<std::size_t>(fc.contact_foot)] = true;
     contact_q_.push(t + cfg_.link_delay, msg);
   }
 }
@@ -338,6 +495,10 @@ void Simulation::stepOnce() {
       tau_m = dsp_[j].update(ref, dsp_tau_sensor_[j], dsp_motor_vel_[j], dsp_command_.swing[j], dt);
     }
     motor_cmd_[j] = cfg_.ideal_torque ? tau_m : sea_[j].clampTorque(tau_m);
+    if (((faults_active_ >> static_cast<int>(Fault::kTorqueLimit)) & 1u) && j == cfg_.faults.torque_limit_joint) {
+      const double lim = cfg_.faults.torque_limit_scale * sea_[j].parameters().torque_limit;
+      motor_cmd_[j] = std::clamp(motor_cmd_[j], -lim, lim);
+    }
   }
   applyExternalWrenches(t);
   if (record_torques_) torque_record_.insert(torque_record_.end(), motor_cmd_.data(), motor_cmd_.data() + nj_);
@@ -345,6 +506,8 @@ void Simulation::stepOnce() {
   stepPhysics();
   const auto t1 = clock::now();
   timing_.physics += std::chrono::duration<double>(t1 - t0).count();
+  checkDivergence(t);
+  if (diverged_) return;  // nothing after this step is physics: no sensor sample, no fall test
   sampleSensors(d_->time);
   const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
   if (p[2] < 0.3 || !std::isfinite(p[2])) fell_ = true;
@@ -447,7 +610,9 @@ void Simulation::logRow(double t) {
   for (std::size_t c = 0; c < foot_site_.size(); ++c) tmp[c] = readings_.contact[c] ? 1.0 : 0.0;
   put(19, tmp.data(), static_cast<int>(foot_site_.size()));
   put(20, d_->qpos, m_->nq);
-  if (telemetry_size_ > 0) put(21, telemetry_, telemetry_size_);
+  const double active = faults_active_;
+  put(21, &active, 1);
+  if (telemetry_size_ > 0) put(static_cast<int>(kTelemetryChannel), telemetry_, telemetry_size_);
 }
 
 double Simulation::runPhysicsReplay(const std::vector<double>& motor_torques) {
@@ -456,12 +621,15 @@ double Simulation::runPhysicsReplay(const std::vector<double>& motor_torques) {
   for (double x : motor_torques)
     if (!std::isfinite(x)) fail("physics replay: the record holds a non-finite torque");
   using clock = std::chrono::steady_clock;
+  const SteppingScope scope(this);
   const auto w0 = clock::now();
   const std::size_t steps = motor_torques.size() / static_cast<std::size_t>(nj_);
-  for (std::size_t k = 0; k < steps; ++k) {
+  for (std::size_t k = 0; k < steps && !diverged_; ++k) {
     for (int j = 0; j < nj_; ++j) motor_cmd_[j] = motor_torques[k * static_cast<std::size_t>(nj_) + static_cast<std::size_t>(j)];
-    applyExternalWrenches(d_->time);
+    const double t = d_->time;
+    applyExternalWrenches(t);
     stepPhysics();
+    checkDivergence(t);
   }
   return std::chrono::duration<double>(clock::now() - w0).count();
 }
@@ -469,15 +637,17 @@ double Simulation::runPhysicsReplay(const std::vector<double>& motor_torques) {
 void Simulation::run(double duration) {
   if (!(duration >= 0.0) || !std::isfinite(duration)) fail("run: duration must be a finite value >= 0");
   using clock = std::chrono::steady_clock;
+  const SteppingScope scope(this);
   const auto w0 = clock::now();
   const double t_start = d_->time;
+  const bool was_diverged = diverged_;
   const double t_end = d_->time + duration;
   const int rows = static_cast<int>(std::ceil(duration * cfg_.log_rate)) + 2;
   for (auto& ch : log_) ch.data.reserve(ch.data.size() + static_cast<std::size_t>(rows * ch.width));
   const double dt = m_->opt.timestep;
   if (record_torques_)
     torque_record_.reserve(torque_record_.size() + static_cast<std::size_t>((std::ceil(duration / dt) + 2) * nj_));
-  while (d_->time < t_end - 0.5 * dt && !fell_) {
+  while (d_->time < t_end - 0.5 * dt && !fell_ && !diverged_) {
     if (d_->time >= next_log_ - 1e-12) {
       next_log_ += 1.0 / cfg_.log_rate;
       const auto l0 = clock::now();
@@ -487,7 +657,8 @@ void Simulation::run(double duration) {
     stepOnce();
   }
   timing_.wall += std::chrono::duration<double>(clock::now() - w0).count();
-  timing_.sim_time += d_->time - t_start;
+  // a diverged step's time is not simulated time (its state is garbage)
+  if (!was_diverged) timing_.sim_time += (diverged_ ? diverged_time_ : d_->time) - t_start;
 }
 
 }  // namespace wbosc::sim

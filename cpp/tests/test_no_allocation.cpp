@@ -6,6 +6,7 @@
 
 #include "alloc_counter.hpp"
 #include "check.hpp"
+#include "wbosc/behavior/fault_monitor.hpp"
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/estimation/state_estimator.hpp"
 #include "wbosc/model/robot_model.hpp"
@@ -147,5 +148,62 @@ int main() {
   std::printf("allocations in 1500 estimator ticks (%d mocap frames in all): %ld\n", frames, estimator_allocations);
   CHECK(estimator_allocations == 0);
   CHECK(est.q().allFinite() && est.v().allFinite());
+
+  // ---- the behaviours' fault checks (fault_monitor.hpp): every detection path and its
+  // substitute readings (gyro spike and saturation, mocap outage, both stuck switches, a frozen
+  // encoder, torque tracking) and the safe state's command, in the tick's rhythm
+  wbosc::FaultMonitor monitor;
+  wbosc::FaultMonitorOptions fo;
+  fo.mocap_timeout = 0.3;
+  monitor.configure(6, fo);
+  wbosc::SensorReadings raw = in, clean;
+  raw.motor_position = raw.joint_position;
+  raw.motor_velocity = Eigen::VectorXd::Zero(6);
+  raw.spring_torque = Eigen::VectorXd::Zero(6);
+  wbosc::JointVector tau_cmd = Eigen::VectorXd::Zero(6);
+  wbosc::RobotCommand safe_cmd;
+  safe_cmd.torque = Eigen::VectorXd::Zero(6);
+  std::array<bool, wbosc::kMaxContacts> expected{true, true, false, false};
+  std::array<double, wbosc::kMaxContacts> clearance{0.0, 0.0, 0.0, 0.0};
+  double tm = 0.0;
+  auto monitor_tick = [&](int k) {
+    tm += 1.0 / 1500.0;
+    raw.joint_stamp = tm;
+    raw.imu_stamp = tm;
+    raw.gyro = w;
+    if (k >= 100 && k < 110) raw.gyro.x() += 5.0;   // spike
+    if (k >= 200 && k < 210) raw.gyro.y() = 40.0;   // saturation
+    expected[1] = k < 300;                           // the right foot swings from tick 300
+    clearance[1] = k < 300 ? 0.0 : 0.05;
+    raw.contact[0] = k < 400;                        // left switch stuck open from 400 (stance foot)
+    raw.contact[1] = true;                           // right switch stuck closed
+    if (k < 500) raw.joint_position[2] = 1.7 + 0.001 * k;  // the left knee's encoder freezes at 500
+    raw.motor_position[2] = 1.7 + 0.001 * k;
+    tau_cmd[4] = k >= 600 ? 50.0 : 0.0;              // the right hip misses its command from 600
+    monitor.check(tm, raw, expected, clearance, k < 700 ? tm - 0.006 : 700.0 / 1500.0 - 0.006, tau_cmd, true, clean);
+    monitor.safeCommand(clean, 6, safe_cmd);
+  };
+  for (int k = 0; k < 10; ++k) monitor_tick(k);  // first ticks outside the counted scope
+  long monitor_allocations = -1;
+  {
+    alloc_counter::Scope scope;
+    for (int k = 10; k < 1500; ++k) monitor_tick(k);
+    monitor_allocations = scope.allocations();
+  }
+  std::printf("allocations in 1490 fault-monitor ticks (%d fault events): %ld\n", monitor.log().size(), monitor_allocations);
+  CHECK(monitor_allocations == 0);
+  const unsigned flags = monitor.flags();
+  for (int i = 0; i < monitor.log().size(); ++i) std::printf("  %s %d %.4f\n", wbosc::faultName(monitor.log()[i].fault), monitor.log()[i].index, monitor.log()[i].time);
+  for (wbosc::Fault f : {wbosc::Fault::kContactStuckOpen, wbosc::Fault::kContactStuckClosed, wbosc::Fault::kEncoderFrozen,
+                         wbosc::Fault::kTorqueLimit, wbosc::Fault::kSafeState})
+    CHECK((flags >> static_cast<int>(f)) & 1u);
+  bool spike = false, saturation = false, outage = false;
+  for (int i = 0; i < monitor.log().size(); ++i) {
+    spike |= monitor.log()[i].fault == wbosc::Fault::kGyroSpike;
+    saturation |= monitor.log()[i].fault == wbosc::Fault::kGyroSaturation;
+    outage |= monitor.log()[i].fault == wbosc::Fault::kMocapOutage;
+  }
+  CHECK(spike && saturation && outage && monitor.safe());
+  CHECK(clean.joint_position.allFinite() && safe_cmd.torque.allFinite());
   TEST_MAIN_END();
 }

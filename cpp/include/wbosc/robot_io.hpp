@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <cstddef>
 
 namespace wbosc {
 
@@ -39,6 +40,60 @@ struct SensorReadings {
   std::array<bool, kMaxContacts> contact{};
 };
 
+// Faults, in one vocabulary for both sides of the wire: the world injects them (sim::FaultConfig),
+// the robot software reports the ones it detects (RobotSoftware::faultLog). `index` names the
+// foot (contact order) or joint (model order) where that applies, else -1.
+enum class Fault : int {
+  kMocapOutage = 0,      // no usable motion-capture frame for longer than a bound
+  kGyroSpike = 1,        // a gyro sample jumps further than the torso can accelerate
+  kGyroSaturation = 2,   // a gyro axis at its full-scale range
+  kContactStuckOpen = 3,
+  kContactStuckClosed = 4,
+  kEncoderFrozen = 5,    // a link encoder stuck while the motor encoder moves across the spring
+  kTorqueLimit = 6,      // world: a motor's torque limit reduced; robot: persistent torque tracking error
+  kSafeState = 7,        // robot: it gave up and damps its joints
+  kCount = 8
+};
+
+inline const char* faultName(Fault f) noexcept {
+  switch (f) {
+    case Fault::kMocapOutage: return "mocap_outage";
+    case Fault::kGyroSpike: return "gyro_spike";
+    case Fault::kGyroSaturation: return "gyro_saturation";
+    case Fault::kContactStuckOpen: return "contact_stuck_open";
+    case Fault::kContactStuckClosed: return "contact_stuck_closed";
+    case Fault::kEncoderFrozen: return "encoder_frozen";
+    case Fault::kTorqueLimit: return "torque_limit";
+    case Fault::kSafeState: return "safe_state";
+    default: return "unknown";
+  }
+}
+
+struct FaultEvent {
+  Fault fault = Fault::kCount;
+  int index = -1;
+  double time = 0.0;
+};
+
+// Fixed-capacity record of fault events (real-time safe: no allocation; events beyond the
+// capacity are counted, not stored).
+class FaultLog {
+ public:
+  static constexpr int kCapacity = 64;
+  void add(Fault f, int index, double time) noexcept {
+    ++total_;
+    if (size_ < kCapacity) events_[static_cast<std::size_t>(size_++)] = {f, index, time};
+  }
+  int size() const noexcept { return size_; }
+  int total() const noexcept { return total_; }
+  const FaultEvent& operator[](int i) const noexcept { return events_[static_cast<std::size_t>(i)]; }
+  void clear() noexcept { size_ = total_ = 0; }
+
+ private:
+  std::array<FaultEvent, kCapacity> events_{};
+  int size_ = 0, total_ = 0;
+};
+
 struct RobotCommand {
   JointVector torque;                          // joint torque references (N·m)
   std::array<bool, kMaxJoints> swing_leg{};    // gain schedule: integral gain on for swing-leg joints
@@ -53,6 +108,9 @@ class RobotSoftware {
   // Comparison runs only (`--state truth`): the world hands over its true state (Pinocchio
   // convention) before each tick. Robot software ignores it unless told to use it.
   virtual void provideTruth(const Eigen::VectorXd& /*q*/, const Eigen::VectorXd& /*v*/) noexcept {}
+  // The faults this software detected so far (with the time it detected each); nullptr if it
+  // does not monitor for faults.
+  virtual const FaultLog* faultLog() const noexcept { return nullptr; }
 };
 
 }  // namespace wbosc

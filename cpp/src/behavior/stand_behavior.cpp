@@ -1,6 +1,7 @@
 #include "wbosc/behavior/stand_behavior.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace wbosc {
 
@@ -11,7 +12,8 @@ const char* kNames[StandBehavior::kTelemetry] = {
     "internal_force_ref", "internal_force_measured", "internal_force_predicted", "status", "released",
     "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
     "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "estimator_status",
-    "est_com_vx", "est_com_vy", "est_com_vz", "statics_internal_force", "contact_violations", "min_friction_margin"};
+    "est_com_vx", "est_com_vy", "est_com_vz", "statics_internal_force", "contact_violations", "min_friction_margin",
+    "fault_flags", "safe_state"};
 }
 
 const char* StandBehavior::telemetryName(int i) { return kNames[i]; }
@@ -50,6 +52,8 @@ StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
   controller_->internal_force_reference[0] = opt_.internal_force;
   controller_->internal_force_gain = opt_.internal_force_gain;
   controller_->internal_force_feedback = opt_.internal_force_feedback;
+  monitor_.configure(model_->numActuated(), opt_.faults);
+  last_torque_ = JointVector::Zero(model_->numActuated());
 }
 
 void StandBehavior::provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept {
@@ -60,10 +64,28 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
   out.torque.setZero(model_->numActuated());
   for (auto& s : out.swing_leg) s = false;
   Status status = Status::kNotUpdated;
-  if (state_->update(time, in, *model_)) {
+  // ---- fault checks: both feet are stance feet all along; their clearance is how far each has
+  // moved from where it stood at release (the stand knows no terrain)
+  const std::array<bool, kMaxContacts> stance{true, true, false, false};
+  std::array<double, kMaxContacts> clearance;
+  clearance.fill(std::numeric_limits<double>::quiet_NaN());
+  if (released_ && model_->updated())
+    for (int c = 0; c < 2; ++c)
+      clearance[static_cast<std::size_t>(c)] =
+          (model_->framePosition(c) - foot_at_release_[static_cast<std::size_t>(c)]).norm();
+  monitor_.check(time, in, stance, clearance, state_->estimator().lastFrameStamp(), last_torque_, released_, clean_);
+  telemetry_[32] = monitor_.flags();
+  if (monitor_.safe()) {
+    monitor_.safeCommand(clean_, model_->numActuated(), out);
+    last_torque_ = out.torque;
+    telemetry_[33] = 1.0;
+    return;
+  }
+  if (state_->update(time, clean_, *model_)) {
     if (!released_ && time >= opt_.release_time) {
       released_ = true;
       release_at_ = time;
+      for (int c = 0; c < 2; ++c) foot_at_release_[static_cast<std::size_t>(c)] = model_->framePosition(c);
       com_release_ = model_->comPosition();
       if (opt_.com_height > 0) com_release_[2] = opt_.com_height;
       controller_->resetIntegrals();
@@ -84,7 +106,7 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
       }
       com.desired_position << com_des_[0], com_des_[2];
       controller_->task(1).desired_rotation.setIdentity();
-      if (in.spring_torque.size() == model_->numActuated()) controller_->measured_joint_torque = in.spring_torque;
+      if (clean_.spring_torque.size() == model_->numActuated()) controller_->measured_joint_torque = clean_.spring_torque;
       if (first_released_tick_) {
         // method 1 of Sec. IV-B at the release state, reported beside the reference in use
         first_released_tick_ = false;
@@ -98,8 +120,15 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
       }
       status = controller_->compute(*model_);
       out.torque = controller_->torque();
+      if (!out.torque.allFinite()) {  // never command garbage
+        monitor_.enterSafe(time);
+        monitor_.safeCommand(clean_, model_->numActuated(), out);
+        telemetry_[32] = monitor_.flags();
+        telemetry_[33] = 1.0;
+      }
     }
   }
+  last_torque_ = out.torque;
   const Eigen::VectorXd& q = state_->estimator().q();
   telemetry_.head<7>() = q.head<7>();
   telemetry_.segment<3>(7) = model_->updated() ? model_->comPosition() : Eigen::Vector3d::Zero();

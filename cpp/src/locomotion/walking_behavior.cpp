@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace wbosc {
@@ -18,7 +19,7 @@ const char* kNames[WalkingBehavior::kTelemetry] = {
     "est_quat_w", "status", "transition_weight", "com_height_des", "goal_x", "touchdown_time", "released",
     "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit",
     "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
-    "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w"};
+    "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "fault_flags", "safe_state"};
 
 void setGains(Task& t, const TaskGains& g, int first) {
   for (int i = 0; i < t.dim(); ++i) {
@@ -109,6 +110,8 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options) : opt_(std::move(option
   tau_ = Eigen::VectorXd::Zero(model_->numActuated());
   swing_left_ = opt_.first_swing_left;
   com_height_ = h0;
+  monitor_.configure(model_->numActuated(), opt_.faults);
+  last_torque_ = JointVector::Zero(model_->numActuated());
 }
 
 void WalkingBehavior::provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept {
@@ -274,9 +277,27 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   const bool single = phase_ == WalkPhase::kLifting || phase_ == WalkPhase::kLanding;
   stance[0] = !single || !swing_left_;
   stance[1] = !single || swing_left_;
+  // ---- fault checks: the phase's feet and their kinematic clearance from the last model update
+  std::array<double, kMaxContacts> clearance;
+  clearance.fill(std::numeric_limits<double>::quiet_NaN());
+  if (model_->updated()) {
+    for (int c = 0; c < 2; ++c) {
+      const Eigen::Vector3d p = model_->framePosition(c == 0 ? lfoot_ : rfoot_);
+      clearance[static_cast<std::size_t>(c)] = p[2] - opt_.foot_radius - terrainHeight(p[0], p[1]);
+    }
+  }
+  monitor_.check(time, in, stance, clearance, state_->estimator().lastFrameStamp(), last_torque_, released_, clean_);
+  telemetry_[48] = monitor_.flags();
+  if (monitor_.safe()) {
+    // the safe state: joint damping only, for good (no stepping, no integral action)
+    monitor_.safeCommand(clean_, na, out);
+    last_torque_ = out.torque;
+    telemetry_[49] = 1.0;
+    return;
+  }
   if (landed_foot_ >= 0 && time - touchdown_time_ < opt_.estimator_settle_time)
     stance[static_cast<std::size_t>(landed_foot_)] = false;
-  if (!state_->update(time, in, *model_, &stance)) return;
+  if (!state_->update(time, clean_, *model_, &stance)) return;
   const Eigen::Matrix3d R = model_->baseRotation();
   const double yaw = std::atan2(R(1, 0), R(0, 0));
   if (!started_) {
@@ -298,7 +319,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   }
   // ---- phase transitions
   const double t = time - phase_start_;
-  const bool swing_contact = in.contact[swing_left_ ? 0 : 1];
+  const bool swing_contact = clean_.contact[swing_left_ ? 0 : 1];
   switch (phase_) {
     case WalkPhase::kDual:
       if (released_ && t >= opt_.dual_support) enter(WalkPhase::kLiftTransition, time);
@@ -347,7 +368,17 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   }
   const Status status = c->compute(*model_);
   tau_ = c->torque();
+  if (!tau_.allFinite()) {
+    // never command garbage: a non-finite torque is a software fault -> the safe state
+    monitor_.enterSafe(time);
+    monitor_.safeCommand(clean_, na, out);
+    last_torque_ = out.torque;
+    telemetry_[48] = monitor_.flags();
+    telemetry_[49] = 1.0;
+    return;
+  }
   out.torque = tau_;
+  last_torque_ = tau_;
   if (phase_ == WalkPhase::kLifting || phase_ == WalkPhase::kLanding) {
     const int first = swing_left_ ? 0 : na / 2;
     for (int j = first; j < first + na / 2; ++j) out.swing_leg[static_cast<std::size_t>(j)] = true;

@@ -60,6 +60,52 @@ def validate_world_config(cfg: dict) -> None:
     off = me["torso_com_offset"]
     if len(off) != 3 or not all(np.isfinite(x) and abs(x) < 0.2 for x in off):
         raise InputError(f"model_error.torso_com_offset must be 3 finite values within 0.2 m, got {off}")
+    validate_faults(cfg["faults"])
+
+
+FAULT_CHOICES = {("gyro", "mode"): ("spike", "saturate"), ("gyro", "axis"): ("x", "y", "z"),
+                 ("contact", "foot"): ("left", "right"), ("contact", "stuck"): ("open", "closed")}
+
+
+def validate_faults(faults: dict, joints=None) -> None:
+    """[faults]: times finite (start >= 0, duration >= 0; an outage needs a length), choices known,
+    joints among the robot's actuated joints."""
+    for name, f in faults.items():
+        if not (math.isfinite(f["start"]) and f["start"] >= 0):
+            raise InputError(f"faults.{name}.start must be a time >= 0 (s), got {f['start']}")
+        if not (math.isfinite(f["duration"]) and f["duration"] >= 0):
+            raise InputError(f"faults.{name}.duration must be >= 0 (s; 0: to the end of the run), got {f['duration']}")
+        for (table, key), known in FAULT_CHOICES.items():
+            if table == name and f[key] not in known:
+                raise InputError(f"faults.{name}.{key} '{f[key]}' is unknown (known: {', '.join(known)})")
+    if faults["mocap_outage"]["enabled"] and not faults["mocap_outage"]["duration"] > 0:
+        raise InputError("faults.mocap_outage.duration must be positive (the outage's length, s)")
+    if not math.isfinite(faults["gyro"]["value"]):
+        raise InputError("faults.gyro.value must be finite (rad/s)")
+    if not 0 <= faults["torque_limit"]["scale"] <= 1:
+        raise InputError(f"faults.torque_limit.scale must be in [0, 1], got {faults['torque_limit']['scale']}")
+    if joints is not None:
+        for name in ("encoder", "torque_limit"):
+            if faults[name]["joint"] not in joints:
+                raise InputError(f"faults.{name}.joint '{faults[name]['joint']}' is unknown (known: {', '.join(joints)})")
+
+
+def fault_config(faults: dict, joints) -> _core.FaultConfig:
+    """The [faults] table -> the C++ world's FaultConfig (indices: feet left 0, right 1; joints in
+    the model's order)."""
+    validate_faults(faults, joints)
+    fc = _core.FaultConfig()
+    m, g, c, e, t = (faults[k] for k in ("mocap_outage", "gyro", "contact", "encoder", "torque_limit"))
+    fc.mocap_outage, fc.mocap_outage_start, fc.mocap_outage_duration = m["enabled"], m["start"], m["duration"]
+    fc.gyro, fc.gyro_start, fc.gyro_duration, fc.gyro_value = g["enabled"], g["start"], g["duration"], g["value"]
+    fc.gyro_saturate, fc.gyro_axis = g["mode"] == "saturate", "xyz".index(g["axis"])
+    fc.contact, fc.contact_start, fc.contact_duration = c["enabled"], c["start"], c["duration"]
+    fc.contact_foot, fc.contact_closed = ("left", "right").index(c["foot"]), c["stuck"] == "closed"
+    fc.encoder, fc.encoder_start, fc.encoder_duration = e["enabled"], e["start"], e["duration"]
+    fc.encoder_joint = list(joints).index(e["joint"])
+    fc.torque_limit, fc.torque_limit_start, fc.torque_limit_duration = t["enabled"], t["start"], t["duration"]
+    fc.torque_limit_joint, fc.torque_limit_scale = list(joints).index(t["joint"]), t["scale"]
+    return fc
 
 
 def sea_parameters(cfg: dict) -> list:
@@ -99,6 +145,7 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
     sens.dropout_duration = mc["dropout_duration"]
     sens.contact_rate, sens.contact_threshold, sens.contact_debounce = ct["rate"], ct["threshold"], ct["debounce"]
     sc.sensors = sens
+    sc.faults = fault_config(cfg["faults"], sc.joints)
     sc.pushes = [_core.Push(p["start"], p["duration"], np.asarray(p["force"], dtype=float)) for p in pushes]
     sc.support_time = support_time
     sc.log_rate = cfg["log"]["rate"]
@@ -184,7 +231,84 @@ def make_simulation(cfg: dict, info, q0: np.ndarray, seed: int = 0, pushes=(), s
     sim.set_state(qpos, qvel)
     LAST_WORLD["xml"] = xml
     LAST_WORLD["config"] = cfg
+    LAST_WORLD["simulation"] = sim
     return sim
+
+
+def last_simulation():
+    """The Simulation make_simulation built last (the experiments' simulate() functions return
+    its log, not the object): pass it to outcome_metrics after a run."""
+    return LAST_WORLD.get("simulation")
+
+
+def _where(name: str, index: int):
+    """A fault's place by name: the foot, the joint or the gyro axis (None if it has none)."""
+    if index < 0:
+        return None
+    if name.startswith("contact"):
+        return ("left", "right")[index] if index < 2 else str(index)
+    if name.startswith("gyro"):
+        return "xyz"[index] if index < 3 else str(index)
+    joints = list(hume().metadata["actuated_joints"])
+    return joints[index] if index < len(joints) else str(index)
+
+
+def _finite(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def _events(events) -> list[dict]:
+    return [{"name": e["name"], "where": _where(e["name"], e["index"]), "time_s": _finite(e["time"])} for e in events]
+
+
+def outcome_metrics(sim) -> dict:
+    """How the run ended and what went wrong on the way, for metrics.json (every value finite or
+    None, JSON-ready):
+
+    outcome            "diverged" (the physics blew up: the run stopped there, see below), "fell"
+                       (torso below 0.3 m) or "completed"
+    diverged           bool; diverged_time_s: simulated time of the step that diverged, else None;
+                       divergence_reason: "mujoco_badqacc" / "mujoco_badqvel" / "mujoco_badqpos"
+                       (MuJoCo's warning) or "state_qpos" / "state_qvel" / "state_rotor"
+                       (non-finite or beyond 1e10 in the world's own check), else None
+    physics_warnings   MuJoCo's warnings seen: [{"warning": type, "count": n, "text": last one}]
+    physics_messages   MuJoCo's warning callback texts (first 32), physics_message_count: all
+    faults_injected    [{"name", "where", "time_s"}]: world faults as they first applied
+    faults_detected    the same for what the robot software detected ([] if it keeps no record)
+    safe_state         bool: the robot gave up and damps its joints; safe_state_time_s
+    """
+    detected = _events(sim.robot_faults or [])
+    safe = [e["time_s"] for e in detected if e["name"] == "safe_state"]
+    diverged = bool(sim.diverged)
+    return {
+        "outcome": "diverged" if diverged else ("fell" if sim.fell else "completed"),
+        "diverged": diverged,
+        "diverged_time_s": _finite(sim.diverged_time) if diverged else None,
+        "divergence_reason": sim.divergence_reason or None,
+        "physics_warnings": [{"warning": w["warning"], "count": int(w["count"]), "text": w["text"]}
+                             for w in sim.physics_warnings],
+        "physics_messages": list(sim.physics_messages),
+        "physics_message_count": int(sim.physics_message_count),
+        "faults_injected": _events(sim.faults_injected),
+        "faults_detected": detected,
+        "safe_state": bool(safe),
+        "safe_state_time_s": safe[0] if safe else None,
+    }
+
+
+def json_safe(value):
+    """A metrics structure with every non-finite float replaced by None (JSON has no NaN)."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
 
 
 # The world of the last simulation built (saved into run folders: world.xml renders the video,

@@ -5,10 +5,12 @@
 
 #include <Eigen/Core>
 
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "wbosc/behavior/fault_monitor.hpp"
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/estimation/state_source.hpp"
 #include "wbosc/model/robot_model.hpp"
@@ -42,6 +44,7 @@ struct StandOptions {
   double estimator_lambda = 1.0;      // Appendix C regularisation weight (m²)
   bool use_truth_state = false;       // comparison runs only: control on the world's true state
   double dt = 1.0 / 1500.0;
+  FaultMonitorOptions faults;         // sensor and actuator checks, and when to give up (fault_monitor.hpp)
 };
 
 class StandBehavior : public RobotSoftware {
@@ -51,12 +54,14 @@ class StandBehavior : public RobotSoftware {
   void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
   // telemetry of the last tick (robot-side values only)
-  static constexpr int kTelemetry = 32;
+  static constexpr int kTelemetry = 34;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   const RobotModel& model() const { return *model_; }
   const WboscController& controller() const { return *controller_; }
   const StateEstimator& estimator() const { return state_->estimator(); }
+  const FaultLog* faultLog() const noexcept override { return &monitor_.log(); }
+  bool safeState() const { return monitor_.safe(); }
 
  private:
   StandOptions opt_;
@@ -66,6 +71,10 @@ class StandBehavior : public RobotSoftware {
   Eigen::Vector3d com_des_ = Eigen::Vector3d::Zero(), com_release_ = Eigen::Vector3d::Zero();
   double release_at_ = 0.0, statics_force_ = 0.0;
   bool released_ = false, first_released_tick_ = false;
+  FaultMonitor monitor_;
+  SensorReadings clean_;
+  JointVector last_torque_;
+  std::array<Eigen::Vector3d, 2> foot_at_release_{};
   Eigen::Matrix<double, kTelemetry, 1> telemetry_ = Eigen::Matrix<double, kTelemetry, 1>::Zero();
 };
 

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "wbosc/behavior/fault_monitor.hpp"
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/estimation/state_source.hpp"
 #include "wbosc/model/robot_model.hpp"
@@ -71,6 +72,7 @@ struct WalkingOptions {
   double dt = 1.0 / 1500.0;
   double foot_radius = 0.01;          // contact sphere radius: foot point height above ground
   bool first_swing_left = false;
+  FaultMonitorOptions faults;         // sensor and actuator checks, and when to give up (fault_monitor.hpp)
 };
 
 enum class WalkPhase : int { kStartup = 0, kDual = 1, kLiftTransition = 2, kLifting = 3, kLanding = 4, kLandTransition = 5 };
@@ -81,10 +83,12 @@ class WalkingBehavior : public RobotSoftware {
   void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept override;
   void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
-  static constexpr int kTelemetry = 48;
+  static constexpr int kTelemetry = 50;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   int steps() const { return steps_; }
+  const FaultLog* faultLog() const noexcept override { return &monitor_.log(); }
+  bool safeState() const { return monitor_.safe(); }
 
  private:
   void enter(WalkPhase phase, double time) noexcept;
@@ -115,6 +119,9 @@ class WalkingBehavior : public RobotSoftware {
   double com_height_ = 0.8, yaw_ref_ = 0.0, lift_clearance_ = 0.0;
   PlanResult plan_;
   Eigen::VectorXd tau_;
+  FaultMonitor monitor_;
+  SensorReadings clean_;              // this tick's readings after the fault checks
+  JointVector last_torque_;           // the previous tick's command (torque tracking check)
   Eigen::Matrix<double, kTelemetry, 1> telemetry_ = Eigen::Matrix<double, kTelemetry, 1>::Zero();
 };
 

@@ -15,6 +15,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <random>
@@ -46,6 +47,28 @@ struct SensorConfig {
   double contact_rate = 3000, contact_threshold = 20.0, contact_debounce = 0.002;
 };
 
+// Faults a real robot sees (world side; the robot software is not told): each has an on switch,
+// a start time and a duration (<= 0: to the end of the run). Indices: feet in contact-switch
+// order, joints in the model's order.
+struct FaultConfig {
+  bool mocap_outage = false;  // every LED invisible in every frame (frames still arrive, empty)
+  double mocap_outage_start = 0.0, mocap_outage_duration = 0.0;
+  bool gyro = false;          // spike: `gyro_value` added to axis `gyro_axis`; saturate: that axis reads `gyro_value`
+  double gyro_start = 0.0, gyro_duration = 0.0, gyro_value = 5.0;
+  bool gyro_saturate = false;
+  int gyro_axis = 0;
+  bool contact = false;       // foot `contact_foot`'s switch reads closed (contact_closed) or open
+  double contact_start = 0.0, contact_duration = 0.0;
+  int contact_foot = 0;
+  bool contact_closed = false;
+  bool encoder = false;       // joint `encoder_joint`'s link encoder repeats its last reading, velocity 0
+  double encoder_start = 0.0, encoder_duration = 0.0;
+  int encoder_joint = 0;
+  bool torque_limit = false;  // joint `torque_limit_joint`'s motor torque limit times `torque_limit_scale`
+  double torque_limit_start = 0.0, torque_limit_duration = 0.0, torque_limit_scale = 0.5;
+  int torque_limit_joint = 0;
+};
+
 struct SimConfig {
   std::vector<std::string> joints;     // link joints, in the robot model's order
   std::vector<std::string> leds;       // torso LED sites, in the robot software's pattern order
@@ -58,6 +81,7 @@ struct SimConfig {
   double torque_rate = 3000.0;
   std::vector<JointTorqueGains> stance_gains, swing_gains;
   SensorConfig sensors;
+  FaultConfig faults;
   std::vector<Push> pushes;
   double support_time = 0.0;   // the torso is held to its start pose until then (the paper's support)
   double log_rate = 500.0;
@@ -82,10 +106,12 @@ class Simulation {
   void setTelemetrySource(const double* data, int size) {
     telemetry_ = data;
     telemetry_size_ = size;
-    if (size > 0 && log_.size() == 21) addChannel("telemetry", size);
+    if (size > 0 && log_.size() == kTelemetryChannel) addChannel("telemetry", size);
   }
 
-  // Runs for `duration` seconds (logs are appended); stops early if the torso hits the ground.
+  // Runs for `duration` seconds (logs are appended); stops early if the torso hits the ground
+  // (fell()) or the physics diverges (diverged(); the log keeps the rows before the step that
+  // diverged; later run() calls return at once).
   void run(double duration);
 
   // Benchmark reference: the same world stepping with nothing else (no sensors, DSPs, robot
@@ -105,6 +131,29 @@ class Simulation {
   Eigen::VectorXd rotorAngles() const;   // SEA rotor angles, joint order
   int numJoints() const { return nj_; }
   bool fell() const { return fell_; }
+  // Divergence: MuJoCo reported a bad (non-finite or huge) position, velocity or acceleration
+  // (mjWARN_BADQPOS / BADQVEL / BADQACC), or a rotor's state became non-finite or huge. MuJoCo's
+  // automatic reset is off: the run stops at the step that diverged instead of restarting from
+  // the model's reference pose. divergedTime(): the simulated time at the start of that step
+  // (NaN while not diverged).
+  bool diverged() const { return diverged_; }
+  double divergedTime() const { return diverged_time_; }
+  const std::string& divergenceReason() const { return divergence_reason_; }
+  // MuJoCo's warning counters (mjData::warning) per warning type, and the text of each type's
+  // last occurrence ("" if never seen). The warning callback (mju_user_warning) is routed to the
+  // Simulation stepping on the calling thread, so MuJoCo writes no MUJOCO_LOG.TXT for it;
+  // physicsMessages() holds the callback's texts (the first 32; physicsMessageCount() counts all).
+  std::vector<int> warningCounts() const;
+  static std::string warningName(int type);
+  std::string warningText(int type) const;
+  const std::vector<std::string>& physicsMessages() const { return messages_; }
+  int physicsMessageCount() const { return message_count_; }
+  void recordWarning(const char* text);  // the callback's entry point
+  // Faults injected so far (the time each first applied); see FaultConfig.
+  const FaultLog& faultsInjected() const { return injected_; }
+  // The robot software's own record of the faults it detected (nullptr without a robot or if it
+  // keeps none).
+  const FaultLog* robotFaults() const { return robot_ ? robot_->faultLog() : nullptr; }
   const SimConfig& config() const { return cfg_; }
   const mjModel_* model() const { return m_; }
 
@@ -122,6 +171,7 @@ class Simulation {
   const std::vector<Channel>& log() const { return log_; }
 
  private:
+  static constexpr std::size_t kTelemetryChannel = 22;  // after the world's own channels
   template <typename T>
   struct DelayQueue {  // fixed capacity, time-ordered
     static constexpr int kCapacity = 64;
@@ -161,6 +211,8 @@ class Simulation {
   void logRow(double t);
   double gauss(double std);  // std · N(0, 1) from the world's generator
   void addChannel(const std::string& name, int width);
+  void checkDivergence(double t_step);  // after each physics step
+  unsigned activeFaults(double t);      // bit k: Fault k active at t (recorded when first active)
 
   SimConfig cfg_;
   mjModel_* m_ = nullptr;
@@ -193,6 +245,15 @@ class Simulation {
   const double* telemetry_ = nullptr;
   int telemetry_size_ = 0;
   bool fell_ = false;
+  bool diverged_ = false;
+  double diverged_time_ = std::nan("");
+  std::string divergence_reason_;
+  std::vector<std::string> messages_;
+  int message_count_ = 0;
+  FaultLog injected_;
+  unsigned faults_active_ = 0, faults_seen_ = 0;
+  double frozen_q_ = 0.0;
+  bool encoder_held_ = false;
   bool record_torques_ = false;
   std::vector<double> torque_record_;  // nj per physics step, when recording
   Timing timing_;
