@@ -251,8 +251,8 @@ void bindSim(nb::module_& mod) {
   fmo.def(nb::init<>());
 #define F(name) fmo.def_rw(#name, &FaultMonitorOptions::name);
   F(enabled) F(mocap_stale_time) F(mocap_timeout) F(gyro_range) F(gyro_jump) F(gyro_reject_max) F(contact_time)
-  F(contact_height) F(touch_height) F(encoder_slip) F(spring_stiffness) F(stiffness_margin) F(torque_error)
-  F(torque_error_time) F(safe_damping)
+  F(contact_height) F(touch_height) F(encoder_slip) F(encoder_velocity_filter) F(spring_stiffness) F(stiffness_margin) F(torque_error)
+  F(torque_error_time) F(safe_damping) F(tilt_limit)
 #undef F
 
   using wbosc::StandOptions;

@@ -181,6 +181,7 @@ int main() {
     raw.motor_position[2] = 1.7 + 0.001 * k;
     tau_cmd[4] = k >= 600 ? 50.0 : 0.0;              // the right hip misses its command from 600
     monitor.check(tm, raw, expected, clearance, k < 700 ? tm - 0.006 : 700.0 / 1500.0 - 0.006, tau_cmd, true, clean);
+    monitor.checkTilt(tm, Eigen::Matrix3d::Identity(), true);
     monitor.safeCommand(clean, 6, safe_cmd);
   };
   for (int k = 0; k < 10; ++k) monitor_tick(k);  // first ticks outside the counted scope

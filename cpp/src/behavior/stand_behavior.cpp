@@ -91,6 +91,14 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
       controller_->resetIntegrals();
       first_released_tick_ = true;
     }
+    monitor_.checkTilt(time, model_->baseRotation(), released_);
+    if (released_ && monitor_.safe()) {
+      monitor_.safeCommand(clean_, model_->numActuated(), out);
+      last_torque_ = out.torque;
+      telemetry_[32] = monitor_.flags();
+      telemetry_[33] = 1.0;
+      return;
+    }
     if (released_) {
       Task& com = controller_->task(0);
       com_des_ = com_release_;
@@ -121,7 +129,7 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
       status = controller_->compute(*model_);
       out.torque = controller_->torque();
       if (!out.torque.allFinite()) {  // never command garbage
-        monitor_.enterSafe(time);
+        monitor_.enterSafe(time, FaultMonitor::kBadTorque);
         monitor_.safeCommand(clean_, model_->numActuated(), out);
         telemetry_[32] = monitor_.flags();
         telemetry_[33] = 1.0;

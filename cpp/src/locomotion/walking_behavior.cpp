@@ -299,6 +299,14 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
     stance[static_cast<std::size_t>(landed_foot_)] = false;
   if (!state_->update(time, clean_, *model_, &stance)) return;
   const Eigen::Matrix3d R = model_->baseRotation();
+  monitor_.checkTilt(time, R, released_);
+  if (monitor_.safe()) {
+    monitor_.safeCommand(clean_, na, out);
+    last_torque_ = out.torque;
+    telemetry_[48] = monitor_.flags();
+    telemetry_[49] = 1.0;
+    return;
+  }
   const double yaw = std::atan2(R(1, 0), R(0, 0));
   if (!started_) {
     // the CoM height surface starts at the height the robot is held at (unless configured)
@@ -370,7 +378,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   tau_ = c->torque();
   if (!tau_.allFinite()) {
     // never command garbage: a non-finite torque is a software fault -> the safe state
-    monitor_.enterSafe(time);
+    monitor_.enterSafe(time, FaultMonitor::kBadTorque);
     monitor_.safeCommand(clean_, na, out);
     last_torque_ = out.torque;
     telemetry_[48] = monitor_.flags();

@@ -245,6 +245,8 @@ def _where(name: str, index: int):
     """A fault's place by name: the foot, the joint or the gyro axis (None if it has none)."""
     if index < 0:
         return None
+    if name == "safe_state":  # the reason the robot gave up
+        return ("gyro_failed", "mocap_timeout", "bad_torque", "tilt")[index] if index < 4 else str(index)
     if name.startswith("contact"):
         return ("left", "right")[index] if index < 2 else str(index)
     if name.startswith("gyro"):

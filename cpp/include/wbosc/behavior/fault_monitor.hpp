@@ -21,11 +21,12 @@
 //   link encoder    the reading repeats bit for bit while the motor encoder moved more than the
 //                   spring's deflection change (spring torque / stiffness) explains, by
 //                   `encoder_slip`: the link moved and the encoder did not. From then on the link
-//                   angle is the motor angle minus the deflection (τ_s / k), the link velocity the
-//                   motor's.
+//                   angle is the motor angle minus the deflection (τ_s / k), the link velocity its
+//                   low-passed derivative.
 //   torque limit    not observable as such: the spring torque missing the commanded torque by more
 //                   than `torque_error` for `torque_error_time` is recorded (tracking fault); the
-//                   robot carries on.
+//                   robot carries on (nothing it could redistribute: one stance leg, point foot).
+//   balance lost    the estimated torso tilt beyond `tilt_limit` (any cause) -> safe state.
 #pragma once
 
 #include <Eigen/Core>
@@ -50,12 +51,14 @@ struct FaultMonitorOptions {
   double contact_height = 0.02;     // m
   double touch_height = 0.004;      // m
   double encoder_slip = 0.03;       // rad
+  double encoder_velocity_filter = 0.005;  // s: low-pass of the substitute link rate
   // N m/rad per joint (model order), the robot's knowledge of its springs; empty: Hume's
   Eigen::VectorXd spring_stiffness;
   double stiffness_margin = 0.8;    // the encoder test uses this fraction of the stiffness (conservative)
-  double torque_error = 30.0;       // N m
-  double torque_error_time = 0.25;  // s
+  double torque_error = 20.0;       // N m
+  double torque_error_time = 0.05;  // s
   double safe_damping = 3.0;        // N m s/rad at every joint in the safe state
+  double tilt_limit = 0.35;         // rad: estimated torso tilt beyond this -> safe state (0: off)
 };
 
 class FaultMonitor {
@@ -63,6 +66,7 @@ class FaultMonitor {
   FaultMonitor() {
     wrong_since_.fill(-1.0);
     err_since_.fill(-1.0);
+    last_sub_stamp_.fill(-1.0);
   }
 
   void configure(int joints, const FaultMonitorOptions& options) {
@@ -85,7 +89,7 @@ class FaultMonitor {
              const std::array<double, kMaxContacts>& clearance, double last_frame_stamp, const JointVector& tau_cmd,
              bool armed, SensorReadings& clean) noexcept {
     clean = in;
-    if (!opt_.enabled) return;
+    if (!opt_.enabled || safe_) return;  // in the safe state nothing is trusted or acted on any more
     checkMocap(time, last_frame_stamp, armed);
     checkGyro(time, in, clean);
     checkContacts(time, in, expected, clearance, armed, clean);
@@ -104,10 +108,19 @@ class FaultMonitor {
     }
   }
 
-  void enterSafe(double time) noexcept {
+  // why the robot gave up (the safe-state event's index)
+  enum SafeReason : int { kGyroFailed = 0, kMocapTimeout = 1, kBadTorque = 2, kTilt = 3 };
+  void enterSafe(double time, SafeReason why) noexcept {
     if (safe_) return;
     safe_ = true;
-    log_.add(Fault::kSafeState, -1, time);
+    log_.add(Fault::kSafeState, why, time);
+  }
+  // The estimated torso tilt (angle of its z axis from vertical) beyond `tilt_limit`: balance is
+  // lost; damping the joints beats flailing them.
+  void checkTilt(double time, const Eigen::Matrix3d& R, bool armed) noexcept {
+    if (!opt_.enabled || !armed || opt_.tilt_limit <= 0.0) return;
+    const double c = std::clamp(R(2, 2), -1.0, 1.0);
+    if (!std::isfinite(R(2, 2)) || std::acos(c) > opt_.tilt_limit) enterSafe(time, kTilt);
   }
 
   bool safe() const noexcept { return safe_; }
@@ -137,7 +150,7 @@ class FaultMonitor {
     const bool stale = armed && last_frame_stamp >= 0.0 && time - last_frame_stamp > opt_.mocap_stale_time;
     if (stale && !mocap_stale_) log_.add(Fault::kMocapOutage, -1, time);
     mocap_stale_ = stale;
-    if (stale && opt_.mocap_timeout > 0.0 && time - last_frame_stamp > opt_.mocap_timeout) enterSafe(time);
+    if (stale && opt_.mocap_timeout > 0.0 && time - last_frame_stamp > opt_.mocap_timeout) enterSafe(time, kMocapTimeout);
   }
 
   void checkGyro(double time, const SensorReadings& in, SensorReadings& clean) noexcept {
@@ -163,7 +176,7 @@ class FaultMonitor {
     }
     if (rejecting_) {
       clean.gyro = have_good_ ? good_ : Eigen::Vector3d::Zero();
-      if (time - reject_since_ > opt_.gyro_reject_max) enterSafe(time);
+      if (time - reject_since_ > opt_.gyro_reject_max) enterSafe(time, kGyroFailed);
     }
   }
 
@@ -216,9 +229,23 @@ class FaultMonitor {
         }
       }
       if (frozen_[i]) {
-        // across the spring: link = motor - deflection
-        clean.joint_position[j] = in.motor_position[j] - in.spring_torque[j] / k_[j];
-        clean.joint_velocity[j] = in.motor_velocity[j];
+        // across the spring: link = motor - deflection; its rate differentiated and low-passed
+        // (the motor's own rate differs from the link's by the deflection rate, several rad/s
+        // when a stance torque builds up)
+        const double q = in.motor_position[j] - in.spring_torque[j] / k_[j];
+        if (fresh) {
+          const double dt = last_sub_stamp_[i] >= 0.0 ? in.joint_stamp - last_sub_stamp_[i] : 0.0;
+          if (dt > 0.0) {
+            const double a = dt / (opt_.encoder_velocity_filter + dt);
+            sub_dq_[i] += a * ((q - sub_q_[i]) / dt - sub_dq_[i]);
+          } else {
+            sub_dq_[i] = in.motor_velocity[j];
+          }
+          sub_q_[i] = q;
+          last_sub_stamp_[i] = in.joint_stamp;
+        }
+        clean.joint_position[j] = q;
+        clean.joint_velocity[j] = sub_dq_[i];
       }
     }
     if (fresh) have_joint_ = true;
@@ -261,6 +288,7 @@ class FaultMonitor {
   bool have_joint_ = false;
   std::array<double, kMaxJoints> last_q_{}, qm_at_{}, tau_at_{};
   std::array<bool, kMaxJoints> frozen_{};
+  std::array<double, kMaxJoints> sub_q_{}, sub_dq_{}, last_sub_stamp_{};
   // torque tracking
   std::array<double, kMaxJoints> err_since_{};
   std::array<bool, kMaxJoints> tracking_{};
