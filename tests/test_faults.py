@@ -140,7 +140,7 @@ def test_weak_knee_motor_is_detected_by_tracking_and_the_fall_ends_in_the_safe_s
     point foot, the torso tips, and beyond the tilt bound the robot damps its joints."""
     log, fell, m = stepping({"torque_limit": {"enabled": True, "start": START, "joint": "r_knee", "scale": 0.25}},
                             duration=4.0)
-    (where, t_det), *_ = detected(m, "torque_limit")
+    (where, t_det), *_ = detected(m, "torque_tracking")
     assert where == "r_knee" and START < t_det < START + 0.4
     (reason, t_safe), = detected(m, "safe_state")
     assert reason == "tilt" and t_safe > t_det

@@ -196,7 +196,7 @@ int main() {
   const unsigned flags = monitor.flags();
   for (int i = 0; i < monitor.log().size(); ++i) std::printf("  %s %d %.4f\n", wbosc::faultName(monitor.log()[i].fault), monitor.log()[i].index, monitor.log()[i].time);
   for (wbosc::Fault f : {wbosc::Fault::kContactStuckOpen, wbosc::Fault::kContactStuckClosed, wbosc::Fault::kEncoderFrozen,
-                         wbosc::Fault::kTorqueLimit, wbosc::Fault::kSafeState})
+                         wbosc::Fault::kTorqueTracking, wbosc::Fault::kSafeState})
     CHECK((flags >> static_cast<int>(f)) & 1u);
   bool spike = false, saturation = false, outage = false;
   for (int i = 0; i < monitor.log().size(); ++i) {

@@ -50,9 +50,10 @@ enum class Fault : int {
   kContactStuckOpen = 3,
   kContactStuckClosed = 4,
   kEncoderFrozen = 5,    // a link encoder stuck while the motor encoder moves across the spring
-  kTorqueLimit = 6,      // world: a motor's torque limit reduced; robot: persistent torque tracking error
+  kTorqueLimit = 6,      // world: a motor's torque limit reduced
   kSafeState = 7,        // robot: it gave up and damps its joints
-  kCount = 8
+  kTorqueTracking = 8,   // robot: a joint's spring torque persistently misses its command
+  kCount = 9
 };
 
 inline const char* faultName(Fault f) noexcept {
@@ -65,6 +66,7 @@ inline const char* faultName(Fault f) noexcept {
     case Fault::kEncoderFrozen: return "encoder_frozen";
     case Fault::kTorqueLimit: return "torque_limit";
     case Fault::kSafeState: return "safe_state";
+    case Fault::kTorqueTracking: return "torque_tracking";
     default: return "unknown";
   }
 }

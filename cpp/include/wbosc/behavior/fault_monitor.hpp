@@ -24,7 +24,7 @@
 //                   angle is the motor angle minus the deflection (τ_s / k), the link velocity its
 //                   low-passed derivative.
 //   torque limit    not observable as such: the spring torque missing the commanded torque by more
-//                   than `torque_error` for `torque_error_time` is recorded (tracking fault); the
+//                   than `torque_error` for `torque_error_time` is recorded (torque_tracking); the
 //                   robot carries on (nothing it could redistribute: one stance leg, point foot).
 //   balance lost    the estimated torso tilt beyond `tilt_limit` (any cause) -> safe state.
 #pragma once
@@ -138,7 +138,7 @@ class FaultMonitor {
     }
     for (int j = 0; j < nj_; ++j) {
       set(Fault::kEncoderFrozen, frozen_[static_cast<std::size_t>(j)]);
-      set(Fault::kTorqueLimit, tracking_[static_cast<std::size_t>(j)]);
+      set(Fault::kTorqueTracking, tracking_[static_cast<std::size_t>(j)]);
     }
     set(Fault::kSafeState, safe_);
     return f;
@@ -263,7 +263,7 @@ class FaultMonitor {
         err_since_[i] = time;
       } else if (time - err_since_[i] >= opt_.torque_error_time) {
         tracking_[i] = true;
-        log_.add(Fault::kTorqueLimit, j, time);
+        log_.add(Fault::kTorqueTracking, j, time);
       }
     }
   }
