@@ -71,3 +71,9 @@ def test_ordinary_run_reports_no_divergence_and_no_warnings():
     assert m["physics_warnings"] == [] and m["physics_message_count"] == 0
     assert m["faults_injected"] == [] and m["faults_detected"] == [] and not m["safe_state"]
     json.dumps(m, allow_nan=False)
+
+
+def test_json_safe_leaves_no_nan_or_infinity():
+    d = W.json_safe({"a": float("nan"), "b": [1.0, float("inf"), np.float64(2.0)], "c": {"d": np.bool_(True)}})
+    assert d == {"a": None, "b": [1.0, None, 2.0], "c": {"d": True}}
+    json.dumps(d, allow_nan=False)

@@ -156,3 +156,22 @@ def test_no_fault_no_detection(seed):
     m = W.outcome_metrics(W.last_simulation())
     assert not fell and m["faults_injected"] == [] and m["faults_detected"] == [] and not m["safe_state"]
     assert not log["robot_fault_flags"].any()
+
+
+def test_stand_rides_out_an_outage_and_goes_limp_on_a_failed_gyro():
+    """The stand behaviour runs the same checks: through a 1 s outage it keeps standing (CoM held
+    within 1 cm); with the gyro saturated it rejects it, then damps its joints."""
+    from wbosc.experiments import stand
+
+    log, timing, fell, _ = stand.simulate(seed=0, duration=3.0, world={"faults": {
+        "mocap_outage": {"enabled": True, "start": 1.0, "duration": 1.0}}})
+    m = W.outcome_metrics(W.last_simulation())
+    assert not fell and [e["name"] for e in m["faults_detected"]] == ["mocap_outage"]
+    t = log["time"][:, 0]
+    assert np.abs(log["com_position"][t > 0.8, 0] - log["robot_des_com_x"][t > 0.8]).max() < 0.01
+    log, timing, fell, _ = stand.simulate(seed=0, duration=2.0, world={"faults": {
+        "gyro": {"enabled": True, "start": 1.0, "duration": 0.0, "mode": "saturate", "axis": "y", "value": 34.9}}})
+    m = W.outcome_metrics(W.last_simulation())
+    (reason, t_safe), = detected(m, "safe_state")
+    assert reason == "gyro_failed" and 1.25 <= t_safe <= 1.252
+    assert_damping_only(log, t_safe)
