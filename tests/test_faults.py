@@ -149,10 +149,11 @@ def test_weak_knee_motor_is_detected_by_tracking_and_the_fall_ends_in_the_safe_s
     assert_damping_only(log, t_safe)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_no_fault_no_detection(seed):
-    """The checks' bounds sit above what an unfaulted realistic run shows (noise, dropouts, impacts)."""
-    log, timing, fell, steps = balance.simulate("realistic", seed=seed, duration=6.0)
+@pytest.mark.parametrize("preset, seed", [("realistic", 0), ("realistic", 1), ("ideal", 0)])
+def test_no_fault_no_detection(preset, seed):
+    """The checks' bounds sit above what an unfaulted run shows (noise, dropouts, impacts; in the
+    ideal world, noiseless readings that repeat and a torque sensor reading the ideal source)."""
+    log, timing, fell, steps = balance.simulate(preset, seed=seed, duration=6.0)
     m = W.outcome_metrics(W.last_simulation())
     assert not fell and m["faults_injected"] == [] and m["faults_detected"] == [] and not m["safe_state"]
     assert not log["robot_fault_flags"].any()

@@ -331,9 +331,11 @@ void Simulation::sampleSensors(double t) {
   auto active = [&](Fault k) { return (faults_active_ >> static_cast<int>(k)) & 1u; };
   // joint-level sensors (the DSPs use their own joint's values at once; the central PC later)
   for (int j = 0; j < nj_; ++j) {
-    // the torque sensor measures the spring's deflection
-    dsp_tau_sensor_[j] = sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]) + s.torque_bias +
-                         gauss(s.torque_noise);
+    // the torque sensor measures the spring's deflection; an ideal torque source's measures the
+    // torque it applies (its rotor follows the link: no deflection to measure)
+    const double applied = cfg_.ideal_torque ? motor_cmd_[j]
+                                             : sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]);
+    dsp_tau_sensor_[j] = applied + s.torque_bias + gauss(s.torque_noise);
     dsp_motor_vel_[j] = sea_[j].velocity();
   }
   if (t >= next_joint_ - 1e-12) {
