@@ -9,6 +9,7 @@
 #include "wbosc/behavior/fault_monitor.hpp"
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/estimation/state_estimator.hpp"
+#include "wbosc/locomotion/walking_behavior.hpp"
 #include "wbosc/model/robot_model.hpp"
 
 int main() {
@@ -206,5 +207,52 @@ int main() {
   }
   CHECK(spike && saturation && outage && monitor.safe());
   CHECK(clean.joint_position.allFinite() && safe_cmd.torque.allFinite());
+
+  // ---- the stepping behaviour's whole tick (fault checks, estimator, state machine, planner,
+  // WBOSC) on a held robot's readings: dual support, lift-off, swing, planning, forced landing;
+  // then a saturated gyro, rejected until the robot goes to the safe state
+  wbosc::WalkingOptions wk;
+  wk.urdf = std::string(WBOSC_MODELS_DIR) + "/hume/hume.urdf";
+  wk.armature = Eigen::VectorXd::Constant(6, 0.1);
+  wk.led_pattern = eo.led_pattern;
+  wk.dual_gains = {Eigen::Vector4d(200, 200, 200, 200), Eigen::Vector4d::Zero(), Eigen::Vector4d(20, 20, 20, 20)};
+  wk.single_gains = {Eigen::VectorXd::Constant(6, 200.0), Eigen::VectorXd::Zero(6), Eigen::VectorXd::Constant(6, 20.0)};
+  wk.torque_limit_stance = Eigen::VectorXd::Constant(6, 150.0);
+  wk.release_time = 0.1;
+  wbosc::WalkingBehavior walker(wk);
+  wbosc::RobotCommand walk_cmd;
+  walk_cmd.torque = Eigen::VectorXd::Zero(6);
+  in.motor_position = in.joint_position;
+  in.motor_velocity = Eigen::VectorXd::Zero(6);
+  in.spring_torque = Eigen::VectorXd::Zero(6);
+  double tw = 0.0;
+  int wframes = 0;
+  auto walk_tick = [&](bool saturated) {
+    tw += 1.0 / 1500.0;
+    in.joint_stamp = tw;
+    in.imu_stamp = tw;
+    in.gyro = saturated ? Eigen::Vector3d(0.0, 40.0, 0.0) : Eigen::Vector3d::Zero();
+    in.mocap_fresh = static_cast<int>(tw * 480.0) > wframes;
+    if (in.mocap_fresh) {
+      in.mocap_stamp = static_cast<double>(++wframes) / 480.0 - 0.005;
+      for (int i = 0; i < 7; ++i) {
+        in.led[static_cast<std::size_t>(i)] = Eigen::Vector3d(0.0, 0.0, 0.9) + eo.led_pattern[static_cast<std::size_t>(i)];
+        in.led_visible[static_cast<std::size_t>(i)] = true;
+      }
+    }
+    walker.tick(tw, in, walk_cmd);
+  };
+  for (int k = 0; k < 300; ++k) walk_tick(false);  // start-up and release outside the counted scope
+  long walk_allocations = -1;
+  {
+    alloc_counter::Scope scope;
+    for (int k = 0; k < 1500; ++k) walk_tick(false);  // 1 s: about three steps' phases
+    for (int k = 0; k < 600; ++k) walk_tick(true);    // 0.4 s: rejected, then the safe state
+    walk_allocations = scope.allocations();
+  }
+  std::printf("allocations in 2100 stepping ticks (%d steps, safe state %d): %ld\n", walker.steps(),
+              walker.safeState() ? 1 : 0, walk_allocations);
+  CHECK(walk_allocations == 0);
+  CHECK(walker.steps() >= 1 && walker.safeState() && walk_cmd.torque.allFinite());
   TEST_MAIN_END();
 }
