@@ -60,7 +60,8 @@ def validate_world_config(cfg: dict) -> None:
     off = me["torso_com_offset"]
     if len(off) != 3 or not all(np.isfinite(x) and abs(x) < 0.2 for x in off):
         raise InputError(f"model_error.torso_com_offset must be 3 finite values within 0.2 m, got {off}")
-    validate_faults(cfg["faults"])
+    if "faults" in cfg:  # (configurations saved before [faults] existed have none: no faults)
+        validate_faults(cfg["faults"])
 
 
 FAULT_CHOICES = {("gyro", "mode"): ("spike", "saturate"), ("gyro", "axis"): ("x", "y", "z"),
@@ -145,7 +146,7 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
     sens.dropout_duration = mc["dropout_duration"]
     sens.contact_rate, sens.contact_threshold, sens.contact_debounce = ct["rate"], ct["threshold"], ct["debounce"]
     sc.sensors = sens
-    sc.faults = fault_config(cfg["faults"], sc.joints)
+    sc.faults = fault_config(cfg["faults"], sc.joints) if "faults" in cfg else _core.FaultConfig()
     sc.pushes = [_core.Push(p["start"], p["duration"], np.asarray(p["force"], dtype=float)) for p in pushes]
     sc.support_time = support_time
     sc.log_rate = cfg["log"]["rate"]
