@@ -6,8 +6,10 @@
 
 #include "alloc_counter.hpp"
 #include "check.hpp"
+#include "wbosc/behavior/fault_monitor.hpp"
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/estimation/state_estimator.hpp"
+#include "wbosc/locomotion/walking_behavior.hpp"
 #include "wbosc/model/robot_model.hpp"
 
 int main() {
@@ -147,5 +149,110 @@ int main() {
   std::printf("allocations in 1500 estimator ticks (%d mocap frames in all): %ld\n", frames, estimator_allocations);
   CHECK(estimator_allocations == 0);
   CHECK(est.q().allFinite() && est.v().allFinite());
+
+  // ---- the behaviours' fault checks (fault_monitor.hpp): every detection path and its
+  // substitute readings (gyro spike and saturation, mocap outage, both stuck switches, a frozen
+  // encoder, torque tracking) and the safe state's command, in the tick's rhythm
+  wbosc::FaultMonitor monitor;
+  wbosc::FaultMonitorOptions fo;
+  fo.mocap_timeout = 0.3;
+  monitor.configure(6, fo);
+  wbosc::SensorReadings raw = in, clean;
+  raw.motor_position = raw.joint_position;
+  raw.motor_velocity = Eigen::VectorXd::Zero(6);
+  raw.spring_torque = Eigen::VectorXd::Zero(6);
+  wbosc::JointVector tau_cmd = Eigen::VectorXd::Zero(6);
+  wbosc::RobotCommand safe_cmd;
+  safe_cmd.torque = Eigen::VectorXd::Zero(6);
+  std::array<bool, wbosc::kMaxContacts> expected{true, true, false, false};
+  std::array<double, wbosc::kMaxContacts> clearance{0.0, 0.0, 0.0, 0.0};
+  double tm = 0.0;
+  auto monitor_tick = [&](int k) {
+    tm += 1.0 / 1500.0;
+    raw.joint_stamp = tm;
+    raw.imu_stamp = tm;
+    raw.gyro = w;
+    if (k >= 100 && k < 110) raw.gyro.x() += 5.0;   // spike
+    if (k >= 200 && k < 210) raw.gyro.y() = 40.0;   // saturation
+    expected[1] = k < 300;                           // the right foot swings from tick 300
+    clearance[1] = k < 300 ? 0.0 : 0.05;
+    raw.contact[0] = k < 400;                        // left switch stuck open from 400 (stance foot)
+    raw.contact[1] = true;                           // right switch stuck closed
+    if (k < 500) raw.joint_position[2] = 1.7 + 0.001 * k;  // the left knee's encoder freezes at 500
+    raw.motor_position[2] = 1.7 + 0.001 * k;
+    tau_cmd[4] = k >= 600 ? 50.0 : 0.0;              // the right hip misses its command from 600
+    monitor.check(tm, raw, expected, clearance, k < 700 ? tm - 0.006 : 700.0 / 1500.0 - 0.006, tau_cmd, true, clean);
+    monitor.checkTilt(tm, Eigen::Matrix3d::Identity(), true);
+    monitor.safeCommand(clean, 6, safe_cmd);
+  };
+  for (int k = 0; k < 10; ++k) monitor_tick(k);  // first ticks outside the counted scope
+  long monitor_allocations = -1;
+  {
+    alloc_counter::Scope scope;
+    for (int k = 10; k < 1500; ++k) monitor_tick(k);
+    monitor_allocations = scope.allocations();
+  }
+  std::printf("allocations in 1490 fault-monitor ticks (%d fault events): %ld\n", monitor.log().size(), monitor_allocations);
+  CHECK(monitor_allocations == 0);
+  const unsigned flags = monitor.flags();
+  for (int i = 0; i < monitor.log().size(); ++i) std::printf("  %s %d %.4f\n", wbosc::faultName(monitor.log()[i].fault), monitor.log()[i].index, monitor.log()[i].time);
+  for (wbosc::Fault f : {wbosc::Fault::kContactStuckOpen, wbosc::Fault::kContactStuckClosed, wbosc::Fault::kEncoderFrozen,
+                         wbosc::Fault::kTorqueTracking, wbosc::Fault::kSafeState})
+    CHECK((flags >> static_cast<int>(f)) & 1u);
+  bool spike = false, saturation = false, outage = false;
+  for (int i = 0; i < monitor.log().size(); ++i) {
+    spike |= monitor.log()[i].fault == wbosc::Fault::kGyroSpike;
+    saturation |= monitor.log()[i].fault == wbosc::Fault::kGyroSaturation;
+    outage |= monitor.log()[i].fault == wbosc::Fault::kMocapOutage;
+  }
+  CHECK(spike && saturation && outage && monitor.safe());
+  CHECK(clean.joint_position.allFinite() && safe_cmd.torque.allFinite());
+
+  // ---- the stepping behaviour's whole tick (fault checks, estimator, state machine, planner,
+  // WBOSC) on a held robot's readings: dual support, lift-off, swing, planning, forced landing;
+  // then a saturated gyro, rejected until the robot goes to the safe state
+  wbosc::WalkingOptions wk;
+  wk.urdf = std::string(WBOSC_MODELS_DIR) + "/hume/hume.urdf";
+  wk.armature = Eigen::VectorXd::Constant(6, 0.1);
+  wk.led_pattern = eo.led_pattern;
+  wk.dual_gains = {Eigen::Vector4d(200, 200, 200, 200), Eigen::Vector4d::Zero(), Eigen::Vector4d(20, 20, 20, 20)};
+  wk.single_gains = {Eigen::VectorXd::Constant(6, 200.0), Eigen::VectorXd::Zero(6), Eigen::VectorXd::Constant(6, 20.0)};
+  wk.torque_limit_stance = Eigen::VectorXd::Constant(6, 150.0);
+  wk.release_time = 0.1;
+  wbosc::WalkingBehavior walker(wk);
+  wbosc::RobotCommand walk_cmd;
+  walk_cmd.torque = Eigen::VectorXd::Zero(6);
+  in.motor_position = in.joint_position;
+  in.motor_velocity = Eigen::VectorXd::Zero(6);
+  in.spring_torque = Eigen::VectorXd::Zero(6);
+  double tw = 0.0;
+  int wframes = 0;
+  auto walk_tick = [&](bool saturated) {
+    tw += 1.0 / 1500.0;
+    in.joint_stamp = tw;
+    in.imu_stamp = tw;
+    in.gyro = saturated ? Eigen::Vector3d(0.0, 40.0, 0.0) : Eigen::Vector3d::Zero();
+    in.mocap_fresh = static_cast<int>(tw * 480.0) > wframes;
+    if (in.mocap_fresh) {
+      in.mocap_stamp = static_cast<double>(++wframes) / 480.0 - 0.005;
+      for (int i = 0; i < 7; ++i) {
+        in.led[static_cast<std::size_t>(i)] = Eigen::Vector3d(0.0, 0.0, 0.9) + eo.led_pattern[static_cast<std::size_t>(i)];
+        in.led_visible[static_cast<std::size_t>(i)] = true;
+      }
+    }
+    walker.tick(tw, in, walk_cmd);
+  };
+  for (int k = 0; k < 300; ++k) walk_tick(false);  // start-up and release outside the counted scope
+  long walk_allocations = -1;
+  {
+    alloc_counter::Scope scope;
+    for (int k = 0; k < 1500; ++k) walk_tick(false);  // 1 s: about three steps' phases
+    for (int k = 0; k < 600; ++k) walk_tick(true);    // 0.4 s: rejected, then the safe state
+    walk_allocations = scope.allocations();
+  }
+  std::printf("allocations in 2100 stepping ticks (%d steps, safe state %d): %ld\n", walker.steps(),
+              walker.safeState() ? 1 : 0, walk_allocations);
+  CHECK(walk_allocations == 0);
+  CHECK(walker.steps() >= 1 && walker.safeState() && walk_cmd.torque.allFinite());
   TEST_MAIN_END();
 }
