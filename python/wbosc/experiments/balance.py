@@ -258,6 +258,7 @@ def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
         metrics["final_distance_to_goal_m"] = float(np.hypot(com[0] - cfg.goal[0], com[1] - cfg.goal[1]))
     if mode == "terrain":
         metrics.update(crossing(log))
+    metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
 
 

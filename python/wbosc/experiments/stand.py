@@ -174,6 +174,7 @@ def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
     metrics["truth_used_by_robot"] = state == "truth"
     if state == "truth":
         metrics["note"] = "COMPARISON RUN: the controller used the simulator's true state, not the estimator"
+    metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
 
 

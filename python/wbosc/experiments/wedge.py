@@ -23,6 +23,7 @@ import pathlib
 import numpy as np
 
 from ..errors import InputError
+from ..sim import world as world_mod
 from ..models import hume
 from . import stand
 from .base import Experiment, Outcome, RunConfig
@@ -147,6 +148,7 @@ def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
                    internal_force_gain=eff["internal_force_gain"] if eff["internal_force_feedback"] else 0.0,
                    **wedge_metrics(log, timing, fell, stand.DEFAULTS["support_time"]))
     metrics["truth_used_by_robot"] = state == "truth"
+    metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
 
 

@@ -9,7 +9,7 @@ def run_with_progress(sim, duration: float, quiet: bool = True, steps=None, chun
     Chunks also when quiet: the C++ loop holds the interpreter, so Ctrl-C takes effect between chunks."""
     if quiet or duration <= 2 * chunk:
         done = 0.0
-        while done < duration - 1e-9 and not sim.fell:
+        while done < duration - 1e-9 and not (sim.fell or sim.diverged):
             step = min(chunk, duration - done)
             sim.run(step)
             done += step
@@ -19,7 +19,7 @@ def run_with_progress(sim, duration: float, quiet: bool = True, steps=None, chun
     t0, done = time.perf_counter(), 0.0
     with tqdm(total=round(duration, 3), unit="s", unit_scale=False, desc="simulated", leave=True,
               bar_format="{desc} {n:.1f}/{total:.1f} s |{bar:30}| {elapsed}<{remaining} {postfix}") as bar:
-        while done < duration - 1e-9 and not sim.fell:
+        while done < duration - 1e-9 and not (sim.fell or sim.diverged):
             step = min(chunk, duration - done)
             sim.run(step)
             done += step
