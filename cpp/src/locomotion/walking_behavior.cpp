@@ -19,7 +19,8 @@ const char* kNames[WalkingBehavior::kTelemetry] = {
     "est_quat_w", "status", "transition_weight", "com_height_des", "goal_x", "touchdown_time", "released",
     "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit",
     "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
-    "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "fault_flags", "safe_state"};
+    "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "fault_flags", "safe_state",
+    "plan_timing_shift"};
 
 void setGains(Task& t, const TaskGains& g, int first) {
   for (int i = 0; i < t.dim(); ++i) {
@@ -197,6 +198,10 @@ void WalkingBehavior::planStep(double time) noexcept {
       model_->comVelocity() + omega.cross(Rb * Eigen::Vector3d(0.0, 0.0, opt_.planner_rate_lead));
   const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
   PlannerParams p = opt_.planner;
+  // adaptive step timing (off by default): the switch may come no sooner than the rest of the
+  // lifting plus the shortest landing (planner.min_time_to_switch); the landing phase takes the shift
+  const double rest_lifting = phase_ == WalkPhase::kLanding ? 0.0 : std::max(0.0, opt_.lifting - t_plan);
+  p.min_time_to_switch = rest_lifting + opt_.planner.min_time_to_switch;
   const double elapsed = std::max(0.0, time - opt_.release_time);
   p.goal_x = opt_.planner.goal_x + opt_.goal_speed * elapsed;
   if (opt_.goal_speed > 0) p.goal_x = std::min(p.goal_x, opt_.goal_x_end);
@@ -225,7 +230,8 @@ void WalkingBehavior::planStep(double time) noexcept {
   telemetry_[16] = plan_.iterations;
   telemetry_[17] = plan_.clamped ? 1.0 : 0.0;
   telemetry_[18] = plan_.extension;
-  landing_end_ = opt_.landing + plan_.extension;
+  telemetry_[50] = plan_.timing_shift;
+  landing_end_ = opt_.landing + plan_.extension + plan_.timing_shift;
 }
 
 void WalkingBehavior::swingReference(double time, Task& swing) noexcept {

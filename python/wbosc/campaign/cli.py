@@ -25,7 +25,7 @@ def _overrides(args) -> dict:
 def _cmd_show(args) -> int:
     from . import spec as spec_mod
 
-    spec = spec_mod.load(args.spec, _overrides(args))
+    spec = spec_mod.load(args.spec, _overrides(args), args.set, args.param)
     print(spec.dumps(), end="")
     if args.run is not None:
         from ..report.tomlw import dumps
@@ -43,7 +43,7 @@ def _cmd_show(args) -> int:
 def _cmd_run(args) -> int:
     from . import runner, spec as spec_mod
 
-    spec = spec_mod.load(args.spec, _overrides(args))
+    spec = spec_mod.load(args.spec, _overrides(args), args.set, args.param)
     summary = runner.run(spec, pathlib.Path(args.out), jobs=args.jobs, ray=args.ray, keep=args.keep,
                          video=args.video, quiet=args.quiet)
     c = summary["counts"]
@@ -65,6 +65,13 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _add_overrides(p) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="add a world override to the spec's [base] (a different campaign: its own folder)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="add an experiment parameter to the spec's [params], e.g. adapt_timing=true")
+
+
 def add_parser(sub) -> None:
     pc = sub.add_parser("campaign", help="randomized robustness studies of many runs (docs/campaigns.md)")
     cs = pc.add_subparsers(dest="campaign_command", required=True)
@@ -73,6 +80,7 @@ def add_parser(sub) -> None:
     ps = cs.add_parser("show", help="print a spec's effective form (and optionally one run's configuration)")
     ps.add_argument("spec", help="a built-in campaign name or a spec file (TOML)")
     ps.add_argument("--runs", type=int, default=None, help="override the number of runs")
+    _add_overrides(ps)
     ps.add_argument("--run", type=int, default=None, metavar="I", help="also print run I's configuration")
     ps.set_defaults(func=_cmd_show)
     pr = cs.add_parser("run", help="run a campaign's missing runs into a folder (resumable)")
@@ -82,6 +90,7 @@ def add_parser(sub) -> None:
     pr.add_argument("--ray", nargs="?", const="local", default=None, metavar="HOST:PORT",
                     help="run on Ray: alone, a local cluster started for the campaign; HOST:PORT joins a cluster")
     pr.add_argument("--runs", type=int, default=None, help="override the number of runs (raising it extends a campaign)")
+    _add_overrides(pr)
     pr.add_argument("--keep", choices=["failures", "all"], default=None, help="keep run folders of these runs")
     pr.add_argument("--video", action="store_true", help="kept run folders get their video too")
     pr.add_argument("--quiet", action="store_true", help="no progress bar")

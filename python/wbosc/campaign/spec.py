@@ -51,14 +51,28 @@ def locate(name_or_path: str) -> pathlib.Path:
                      f"(built-in: {', '.join(specs)})")
 
 
-def load(name_or_path: str, overrides: dict | None = None) -> "Spec":
+def load(name_or_path: str, overrides: dict | None = None, base: list | None = None,
+         params: list | None = None) -> "Spec":
+    """A spec from a built-in name or a file; `overrides` replace [campaign] keys, `base` and
+    `params` (KEY=VALUE strings, as --set and --param take them) add to [base] and [params]."""
     from ..cli import load_toml
 
     path = locate(name_or_path)
-    raw = load_toml(path, "campaign spec")
+    raw = copy.deepcopy(load_toml(path, "campaign spec"))
     if overrides:
-        raw = copy.deepcopy(raw)
+        if not isinstance(raw.get("campaign", {}), dict):
+            raise InputError("[campaign] must be a table")
         raw.setdefault("campaign", {}).update(overrides)
+    for table, items in (("base", base), ("params", params)):
+        if items:
+            if not isinstance(raw.get(table, {}), dict):
+                raise InputError(f"[{table}] must be a table of KEY = VALUE")
+            tree = {}
+            for k, v in _flatten(raw.get(table, {})).items():
+                set_path(tree, k, v)
+            for k, v in _flatten(config_mod.parse_set(items)).items():
+                set_path(tree, k, v)
+            raw[table] = tree
     return Spec.from_dict(raw, source=str(path))
 
 

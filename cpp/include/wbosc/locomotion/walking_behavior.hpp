@@ -83,7 +83,7 @@ class WalkingBehavior : public RobotSoftware {
   void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept override;
   void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
-  static constexpr int kTelemetry = 50;
+  static constexpr int kTelemetry = 51;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   int steps() const { return steps_; }
