@@ -1,5 +1,6 @@
 #include "wbosc/control/contact_set.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace wbosc {
@@ -8,7 +9,19 @@ ContactSet::ContactSet(const RobotModel& model, std::vector<ContactSpec> contact
   nv_ = model.nv();
   na_ = model.numActuated();
   for (const auto& c : specs_) {
-    frame_index_.push_back(model.trackedFrameIndex(c.frame));  // throws for an untracked frame
+    if (!model.hasFrame(c.frame)) {
+      std::string known;
+      for (const auto& f : model.allFrameNames()) known += (known.empty() ? "" : ", ") + f;
+      throw std::invalid_argument("contact frame '" + c.frame + "' is not a frame of model '" + model.name() +
+                                  "' (frames: " + known + ")");
+    }
+    if (std::find(model.trackedFrames().begin(), model.trackedFrames().end(), c.frame) == model.trackedFrames().end()) {
+      std::string known;
+      for (const auto& f : model.trackedFrames()) known += (known.empty() ? "" : ", ") + f;
+      throw std::invalid_argument("contact frame '" + c.frame + "' is a frame of model '" + model.name() +
+                                  "' but not tracked (tracked: " + (known.empty() ? "none" : known) + ")");
+    }
+    frame_index_.push_back(model.trackedFrameIndex(c.frame));
     if (!(c.friction > 0.0) || !std::isfinite(c.friction))
       throw std::invalid_argument("contact '" + c.frame + "': friction coefficient must be positive");
     if (!(c.normal.norm() > 0.5) || !c.normal.allFinite())

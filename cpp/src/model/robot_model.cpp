@@ -13,11 +13,18 @@
 #include <pinocchio/multibody/model.hpp>
 #include <pinocchio/parsers/urdf.hpp>
 
+#include <console_bridge/console.h>
+#include <dlfcn.h>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <iostream>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
+
+#include "urdf_check.hpp"
 
 namespace wbosc {
 
@@ -52,6 +59,63 @@ namespace {
 
 [[noreturn]] void fail(const std::string& msg) { throw std::invalid_argument(msg); }
 
+// urdfdom reports through console_bridge, which prints to stderr. While a model loads, its
+// messages are captured instead, so that the caller gets them in the one exception message (and a
+// file urdfdom complains about is refused even when it would load). The library does not link
+// console_bridge itself (it comes with urdfdom, under Pinocchio's parser), so its two functions
+// are looked up in this library's own dependencies; if they cannot be found, urdfdom prints as
+// before and the checks below still decide.
+class UrdfdomMessages : public console_bridge::OutputHandler {
+ public:
+  UrdfdomMessages() {
+    static const Api api = lookup();
+    api_ = &api;
+    if (api_->use && api_->restore) api_->use(this);
+  }
+  ~UrdfdomMessages() override {
+    if (api_->use && api_->restore) api_->restore();
+  }
+  UrdfdomMessages(const UrdfdomMessages&) = delete;
+  UrdfdomMessages& operator=(const UrdfdomMessages&) = delete;
+  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR) {
+      errors_ += (errors_.empty() ? "" : "; ") + text;
+    } else if (level == console_bridge::CONSOLE_BRIDGE_LOG_WARN) {
+      std::cerr << "urdfdom warning: " << text << std::endl;  // not ours to judge: passed on
+    }
+  }
+  std::string errors() const {
+    std::string e = errors_;
+    std::replace(e.begin(), e.end(), '\n', ' ');
+    return e;
+  }
+
+ private:
+  struct Api {
+    void (*use)(console_bridge::OutputHandler*) = nullptr;
+    void (*restore)() = nullptr;
+  };
+  static Api lookup() {
+    Api api;
+    Dl_info self;
+    if (!dladdr(reinterpret_cast<void*>(&fail), &self) || !self.dli_fname) return api;
+    void* lib = dlopen(self.dli_fname, RTLD_LAZY | RTLD_NOLOAD);  // this library: its dependency tree
+    if (!lib) return api;
+    api.use = reinterpret_cast<void (*)(console_bridge::OutputHandler*)>(
+        dlsym(lib, "_ZN14console_bridge16useOutputHandlerEPNS_13OutputHandlerE"));
+    api.restore = reinterpret_cast<void (*)()>(dlsym(lib, "_ZN14console_bridge28restorePreviousOutputHandlerEv"));
+    dlclose(lib);  // RTLD_NOLOAD: drops only the reference taken above
+    return api;
+  }
+  const Api* api_ = nullptr;
+  std::string errors_;
+};
+
+std::mutex& loadMutex() {  // console_bridge's handler is process-wide
+  static std::mutex m;
+  return m;
+}
+
 }  // namespace
 
 RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& options)
@@ -65,13 +129,25 @@ RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& op
     const std::string text = ss.str();
     if (text.find("<robot") == std::string::npos)
       fail("URDF file '" + urdf_path + "' is malformed: it has no <robot> element");
+    // Our own reading first (urdf_check.hpp): what urdfdom would drop or accept silently.
+    urdf_check::XmlElement root;
+    try {
+      root = urdf_check::parseXml(text);
+    } catch (const std::invalid_argument& e) {
+      fail("URDF file '" + urdf_path + "' is malformed XML: " + e.what());
+    }
+    if (const std::string problem = urdf_check::checkUrdf(root); !problem.empty())
+      fail("URDF file '" + urdf_path + "': " + problem);
+    std::lock_guard<std::mutex> lock(loadMutex());
+    UrdfdomMessages messages;
     try {
       pin::urdf::buildModelFromXML(text, pin::JointModelFreeFlyer(), m.model);
     } catch (const std::exception& e) {
-      std::string what = e.what();
+      std::string what = messages.errors().empty() ? std::string(e.what()) : messages.errors();
       std::replace(what.begin(), what.end(), '\n', ' ');
       fail("URDF file '" + urdf_path + "' is malformed: " + what);
     }
+    if (!messages.errors().empty()) fail("URDF file '" + urdf_path + "' is malformed: " + messages.errors());
   }
   if (m.model.nv < 6 || m.model.njoints < 2) fail("URDF file '" + urdf_path + "' has no links");
   // Every joint after the free-flyer must be one-dof (revolute or prismatic): the actuation
@@ -156,13 +232,20 @@ std::vector<std::string> RobotModel::allFrameNames() const {
   return out;
 }
 
+bool RobotModel::hasFrame(const std::string& frame) const {
+  const auto& m = impl_->model;
+  return m.existFrame(frame) && (m.frames[m.getFrameId(frame)].type == pin::BODY ||
+                                 m.frames[m.getFrameId(frame)].type == pin::FIXED_JOINT);
+}
+
 int RobotModel::trackedFrameIndex(const std::string& frame) const {
   const auto& names = impl_->tracked_names;
   const auto it = std::find(names.begin(), names.end(), frame);
   if (it == names.end()) {
     std::string known;
     for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
-    fail("frame '" + frame + "' is not tracked by this model (tracked: " + (known.empty() ? "none" : known) + ")");
+    fail("frame '" + frame + "' is not tracked by this model (tracked: " + (known.empty() ? "none" : known) + ")" +
+         (hasFrame(frame) ? "" : "; it is not a frame of model '" + name() + "' either"));
   }
   return static_cast<int>(it - names.begin());
 }

@@ -40,8 +40,13 @@ struct RobotModelOptions {
 
 class RobotModel {
  public:
-  // Throws std::invalid_argument with a message naming the problem (missing file, malformed
-  // URDF, unknown frame, wrong armature size). Construction is the only place that throws.
+  // Throws std::invalid_argument with a one-line message naming the problem (missing file,
+  // malformed URDF, a link or joint the load checks refuse, unknown frame, wrong armature size).
+  // Construction is the only place that throws. Load checks (docs/model.md): masses finite and
+  // positive; inertias finite, positive definite, principal moments satisfying the triangle
+  // inequality; origins, axes and limits finite (axes of non-zero length, lower <= upper);
+  // link and joint names present and unique; joints between existing links forming one tree.
+  // urdfdom's own messages are captured into the exception (not printed).
   explicit RobotModel(const std::string& urdf_path, const RobotModelOptions& options = {});
   ~RobotModel();
   RobotModel(RobotModel&&) noexcept;
@@ -64,6 +69,8 @@ class RobotModel {
   const std::vector<std::string>& trackedFrames() const;
   // Index into the tracked frames; throws std::invalid_argument for an untracked name.
   int trackedFrameIndex(const std::string& frame) const;
+  // A frame (URDF link or fixed joint) of the model, tracked or not.
+  bool hasFrame(const std::string& frame) const;
   // Neutral configuration: base at the origin with identity orientation, joints at zero.
   Eigen::VectorXd neutralConfiguration() const;
 
