@@ -45,6 +45,9 @@ std::string describeFailure(const wbosc::RobotModel& m, wbosc::Status s, Eigen::
   } else if (m.lastErrorIndex() >= 0) {
     const int i = m.lastErrorIndex();
     msg += i < m.nq() ? " at q[" + std::to_string(i) + "]" : " at v[" + std::to_string(i - m.nq()) + "]";
+  } else if (s == wbosc::Status::kNonFiniteInput) {
+    msg = "RobotModel.update: the state is finite but so large that the results overflow (not finite); "
+          "the model has no valid results until the next good update";
   }
   return msg;
 }

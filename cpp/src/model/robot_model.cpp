@@ -262,7 +262,7 @@ Status RobotModel::setState(const Eigen::Ref<const Eigen::VectorXd>& q,
     if (!std::isfinite(q[i])) { m.last_error_index = static_cast<int>(i); return Status::kNonFiniteInput; }
   for (Eigen::Index i = 0; i < v.size(); ++i)
     if (!std::isfinite(v[i])) { m.last_error_index = static_cast<int>(m.model.nq + i); return Status::kNonFiniteInput; }
-  const double qn = q.segment<4>(3).norm();
+  const double qn = q.segment<4>(3).stableNorm();  // norm() overflows beyond 1e154 (to a zero quaternion)
   if (qn < 1e-6) { m.last_error_index = 3; return Status::kBadQuaternion; }
   m.q = q;
   m.q.segment<4>(3) /= qn;
@@ -351,8 +351,25 @@ Status RobotModel::update(const Eigen::Ref<const Eigen::VectorXd>& q,
   computeMassMatrix();
   computeNonlinearEffects();
   computeInverse();
+  // A finite but huge state (a position of 1e308, a velocity whose square overflows) gives
+  // non-finite results: an error, and no results until the next good update.
+  if (!resultsFinite()) {
+    impl_->updated = false;
+    impl_->last_error_index = -1;
+    return Status::kNonFiniteInput;
+  }
   impl_->updated = true;
   return Status::kOk;
+}
+
+bool RobotModel::resultsFinite() const noexcept {
+  const Impl& m = *impl_;
+  bool ok = m.A.allFinite() && m.Ainv.allFinite() && m.b.allFinite() && m.g.allFinite() && m.com.allFinite() &&
+            m.vcom.allFinite() && m.acom.allFinite() && m.Jcom.allFinite() && m.base_rot.allFinite();
+  for (std::size_t k = 0; ok && k < m.tracked_ids.size(); ++k)
+    ok = m.frame_pos[k].allFinite() && m.frame_rot[k].allFinite() && m.frame_J[k].allFinite() &&
+         m.frame_Jdqd[k].allFinite();
+  return ok;
 }
 
 int RobotModel::lastErrorIndex() const { return impl_->last_error_index; }

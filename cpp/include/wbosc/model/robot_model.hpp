@@ -76,11 +76,15 @@ class RobotModel {
 
   // ---- per tick: real-time safe (no allocation, no exceptions, bounded work)
   // On a non-finite entry, a wrong size or a zero quaternion, returns an error status and leaves
-  // the previous results untouched. A non-unit quaternion is normalised.
+  // the previous results untouched. A non-unit quaternion is normalised. A finite state whose
+  // results are not finite (overflow: e.g. a position of 1e308) returns kNonFiniteInput with
+  // lastErrorIndex() −1, and the model counts as not updated until the next good update.
   Status update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v) noexcept;
   // Index of the offending entry of the last failed update (-1 if none).
   int lastErrorIndex() const;
   bool updated() const;
+  // All results of the last update finite (update() checks it).
+  bool resultsFinite() const noexcept;
 
   // The parts of update(), in the order update() runs them; public for benchmarks and for
   // callers that need only some of them (each assumes the previous ones ran on this state).
