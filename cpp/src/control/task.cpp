@@ -38,7 +38,8 @@ Task::Task(const RobotModel& model, const TaskSpec& spec) : spec_(spec) {
     throw std::invalid_argument(who + ": needs a frame");
   const int m = dim(), n = model.nv();
   for (Eigen::VectorXd* v : {&desired_position, &desired_velocity, &desired_acceleration, &kp, &ki, &kd,
-                             &feedforward_force, &jdot_qdot, &position, &velocity, &error, &integral, &command})
+                             &feedforward_force, &jdot_qdot, &position, &velocity, &error, &integral, &command,
+                             &integral_saved_})
     *v = Eigen::VectorXd::Zero(m);
   integral_limit = Eigen::VectorXd::Constant(m, std::numeric_limits<double>::infinity());
   jacobian = Eigen::MatrixXd::Zero(m, n);
@@ -104,6 +105,20 @@ void Task::update(const RobotModel& model) noexcept {
       break;
     }
   }
+}
+
+Status Task::checkReferences() const noexcept {
+  if (!desired_position.allFinite() || !desired_velocity.allFinite() || !desired_acceleration.allFinite() ||
+      !kp.allFinite() || !ki.allFinite() || !kd.allFinite() || !feedforward_force.allFinite() ||
+      !desired_rotation.allFinite() || !integral.allFinite() || integral_limit.hasNaN())
+    return Status::kNonFiniteInput;
+  if ((integral_limit.array() < 0.0).any()) return Status::kInfeasible;
+  if (spec_.type == TaskType::kOrientation) {
+    const Eigen::Matrix3d RtR = desired_rotation.transpose() * desired_rotation;
+    if ((RtR - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || !(desired_rotation.determinant() > 0.0))
+      return Status::kInfeasible;
+  }
+  return Status::kOk;
 }
 
 void Task::computeCommand(double dt) noexcept {

@@ -56,7 +56,8 @@ WboscController::WboscController(const RobotModel& model, std::vector<ContactSpe
   wwt_pinv_.resize(n_int_);
   for (Eigen::VectorXd* v : {&tau_, &tau_task_, &tau_int_, &tau_good_, &vtmp_na_}) *v = Eigen::VectorXd::Zero(na_);
   for (Eigen::VectorXd* v : {&reaction_, &vtmp_rows_, &f_perp_, &f_candidate_}) *v = Eigen::VectorXd::Zero(3 * k);
-  for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &vtmp_int_, &vtmp_int2_, &internal_bias_, &internal_force_reference})
+  for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &vtmp_int_, &vtmp_int2_, &internal_bias_, &internal_force_reference,
+                             &internal_force_reference_saved_})
     *v = Eigen::VectorXd::Zero(n_int_);
   margin_ = Eigen::VectorXd::Zero(k);
   measured_joint_torque = Eigen::VectorXd::Zero(na_);
@@ -76,6 +77,10 @@ void WboscController::resetIntegrals() {
 }
 
 Status WboscController::fail(Status s) noexcept {
+  // undo what the failed tick changed: the integrals (advanced by Task::computeCommand) and the
+  // internal force reference (written by the statics search)
+  for (auto& t : tasks_) t.restoreIntegral();
+  internal_force_reference = internal_force_reference_saved_;
   last_status_ = s;
   ++bad_ticks_;
   if (have_good_ && bad_ticks_ <= options_.hold_ticks) tau_ = tau_good_;
@@ -84,12 +89,15 @@ Status WboscController::fail(Status s) noexcept {
 }
 
 Status WboscController::compute(const RobotModel& model) noexcept {
+  for (auto& t : tasks_) t.saveIntegral();
+  // statics mode writes the reference (an output there): a non-finite one is not the user's input
+  if (internal_force_mode == InternalForceMode::kStatics && !internal_force_reference.allFinite())
+    internal_force_reference.setZero();
+  internal_force_reference_saved_ = internal_force_reference;
   if (!model.updated()) return fail(Status::kNotUpdated);
   for (const auto& t : tasks_) {
-    if (!t.desired_position.allFinite() || !t.desired_velocity.allFinite() || !t.desired_acceleration.allFinite() ||
-        !t.kp.allFinite() || !t.ki.allFinite() || !t.kd.allFinite() || !t.feedforward_force.allFinite() ||
-        !t.desired_rotation.allFinite())
-      return fail(Status::kNonFiniteInput);
+    const Status s = t.checkReferences();
+    if (s != Status::kOk) return fail(s);
   }
   if (!internal_force_reference.allFinite() || !std::isfinite(internal_force_gain) ||
       (internal_force_feedback && !measured_joint_torque.allFinite()))
@@ -147,7 +155,8 @@ Status WboscController::compute(const RobotModel& model) noexcept {
   tau_ = tau_task_;
   if (internal_force_mode != InternalForceMode::kOff) tau_.noalias() += contacts_.actuationNullProjector().transpose() * tau_int_;
 
-  // ---- torque limits
+  // ---- torque limits (an overflowed torque is an error, not a saturation)
+  if (!tau_.allFinite()) return fail(Status::kInfeasible);
   saturated_ = 0;
   if (options_.torque_limit.size() == na_) {
     for (int j = 0; j < na_; ++j) {
@@ -155,7 +164,6 @@ Status WboscController::compute(const RobotModel& model) noexcept {
       if (std::abs(tau_[j]) > lim) { tau_[j] = std::copysign(lim, tau_[j]); saturated_ |= 1u << j; }
     }
   }
-  if (!tau_.allFinite()) return fail(Status::kFactorizationFailed);
 
   // ---- predicted reaction forces (eq. 30/31) and contact feasibility
   contacts_.reactionForces(model, tau_, reaction_);

@@ -43,6 +43,15 @@ class Task {
   // u from the PID law; advances the integral by dt (clamped to ±integral_limit).
   void computeCommand(double dt) noexcept;
   void resetIntegral() { integral.setZero(); }
+  // The references, gains and integral state usable this tick? kNonFiniteInput: NaN or infinity
+  // in a reference, a gain, the integral or (NaN) the integral limit; kInfeasible: a negative
+  // integral limit, or an orientation task whose desired_rotation is not a rotation (|RᵀR − I|
+  // above 1e-6 or det R < 0). Real-time safe.
+  Status checkReferences() const noexcept;
+  // A failed tick leaves no trace: WboscController saves the integral before the tick and
+  // restores it when the tick fails (no allocation: same size).
+  void saveIntegral() noexcept { integral_saved_ = integral; }
+  void restoreIntegral() noexcept { integral = integral_saved_; }
 
   // ---- references and gains (write freely every tick)
   Eigen::VectorXd desired_position;      // m (unused by orientation tasks: see desired_rotation)
@@ -66,6 +75,7 @@ class Task {
   TaskSpec spec_;
   std::vector<int> rows_;
   int frame_ = -1;
+  Eigen::VectorXd integral_saved_;
 };
 
 }  // namespace wbosc

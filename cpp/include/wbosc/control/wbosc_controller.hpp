@@ -20,8 +20,17 @@
 // docs/equations.md lists the corrections of printed equations (eqs. 5, 6 and 43).
 //
 // Real-time contract: sizes fixed at construction; compute() allocates nothing, throws nothing,
-// and on non-finite input or a failed factorisation returns an error status with the safe
-// command: the last good command for up to `hold_ticks` ticks, zero torque after that.
+// and on bad input or a failed factorisation returns an error status with the safe command: the
+// last good command for up to `hold_ticks` ticks, zero torque after that. Error statuses:
+//   kNotUpdated          the model has no valid state (never updated, or its last update failed)
+//   kNonFiniteInput      NaN/infinity in a reference, gain, integral, internal force reference,
+//                        gain K_F or (with feedback) the measured joint torques
+//   kInfeasible          a reference that is not one (a desired_rotation that is not a rotation,
+//                        a negative integral limit), or references so large that the torque
+//                        overflows (not finite before the limits are applied)
+//   kFactorizationFailed a pseudo-inverse of the contact or task inertias failed
+// A failed tick leaves no trace: the task integrals and (statics mode) the internal force
+// reference are restored to their values before it.
 #pragma once
 
 #include <Eigen/Core>
@@ -129,6 +138,7 @@ class WboscController {
   Eigen::VectorXd tau_, tau_task_, tau_int_, tau_good_, reaction_, f_int_predicted_, f_int_measured_, margin_;
   Eigen::VectorXd vtmp_na_, vtmp_rows_, vtmp_int_, vtmp_int2_, internal_bias_, f_perp_, f_candidate_;
   Eigen::MatrixXd W_pinvT_;  // Wᵀ (W Wᵀ)⁺: internal forces -> reaction forces
+  Eigen::VectorXd internal_force_reference_saved_;  // restored by fail()
   SymmetricPseudoInverse xtx_pinv_, wwt_pinv_;
   unsigned violations_ = 0, saturated_ = 0;
   int bad_ticks_ = 0;
