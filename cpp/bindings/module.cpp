@@ -9,7 +9,9 @@
 #include <nanobind/stl/pair.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
+#include <optional>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -17,6 +19,8 @@
 
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/conventions.hpp"
+#include "wbosc/estimation/state_estimator.hpp"
+#include "wbosc/robot_io.hpp"
 #include "wbosc/planning/phase_space_planner.hpp"
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/complex.h>
@@ -411,6 +415,48 @@ NB_MODULE(_core, mod) {
   conv.def("mujoco_to_pinocchio_bias", &c::mujocoToPinocchioBias, "qpos"_a, "qvel"_a, "mass_matrix"_a, "bias"_a);
 
   bindSim(mod);
+
+  // The estimator's full robot-side update (sim_bindings.cpp binds the class and its orientation
+  // part): one servo tick's readings in, the base + joint state estimate out. For tests.
+  mod.def(
+      "estimator_update",
+      [](wbosc::StateEstimator& est, wbosc::RobotModel& model, double time, double imu_stamp,
+         const Eigen::Vector3d& gyro, double mocap_stamp, bool mocap_fresh,
+         const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>& leds,
+         const std::vector<bool>& visible, const Eigen::VectorXd& joint_position, const Eigen::VectorXd& joint_velocity,
+         const std::vector<bool>& contact, std::optional<std::vector<bool>> stance) {
+        if (leds.cols() != 3 || static_cast<std::size_t>(leds.rows()) != visible.size() || leds.rows() > wbosc::kMaxLeds)
+          throw nb::value_error("estimator_update: leds must be n x 3 (n <= 12) with n visibility flags");
+        if (joint_position.size() > wbosc::kMaxJoints || joint_velocity.size() != joint_position.size())
+          throw nb::value_error("estimator_update: joint_position and joint_velocity need the same size (<= 16)");
+        if (contact.size() > static_cast<std::size_t>(wbosc::kMaxContacts) ||
+            (stance && stance->size() != contact.size()))
+          throw nb::value_error("estimator_update: at most 4 contact flags, and as many stance flags");
+        wbosc::SensorReadings in;
+        in.joint_stamp = time;
+        in.joint_position = joint_position;
+        in.joint_velocity = joint_velocity;
+        in.imu_stamp = imu_stamp;
+        in.gyro = gyro;
+        in.mocap_stamp = mocap_stamp;
+        in.mocap_fresh = mocap_fresh;
+        in.num_leds = static_cast<int>(leds.rows());
+        for (int i = 0; i < in.num_leds; ++i) {
+          in.led[static_cast<std::size_t>(i)] = leds.row(i).transpose();
+          in.led_visible[static_cast<std::size_t>(i)] = visible[static_cast<std::size_t>(i)];
+        }
+        in.num_contacts = static_cast<int>(contact.size());
+        std::array<bool, wbosc::kMaxContacts> st{};
+        for (std::size_t c = 0; c < contact.size(); ++c) {
+          in.contact[c] = contact[c];
+          if (stance) st[c] = (*stance)[c];
+        }
+        est.update(time, in, model, stance ? &st : nullptr);
+        return nb::make_tuple(Eigen::VectorXd(est.q()), Eigen::VectorXd(est.v()), est.status());
+      },
+      "estimator"_a, "model"_a, "time"_a, "imu_stamp"_a, "gyro"_a, "mocap_stamp"_a, "mocap_fresh"_a, "leds"_a,
+      "visible"_a, "joint_position"_a, "joint_velocity"_a, "contact"_a, "stance"_a = nb::none(),
+      "StateEstimator.update on one tick's readings; returns (q, v, status bits).");
 
   // ------------------------------------------------------------------ planning
   nb::class_<wbosc::HeightSurface>(mod, "HeightSurface")

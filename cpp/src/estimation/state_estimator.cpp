@@ -13,9 +13,15 @@ namespace es = estimator_status;
 
 namespace {
 
+// A gyro sample is a measurement if it is finite with a finite norm (|ω| < 1e154 rad/s: past that,
+// ω·dt and the rotation angle overflow to NaN).
+bool usableRate(const Eigen::Vector3d& w) { return w.allFinite() && std::isfinite(w.norm()); }
+
 Eigen::Matrix3d expSO3(const Eigen::Vector3d& w) {
   const double a = w.norm();
-  if (!(a > 1e-15)) return Eigen::Matrix3d::Identity();
+  // no rotation for an angle that is not finite: a usable rate over a gap so long (a clock jump
+  // of 1e300 s) that ω·dt overflows; the estimate is held, and the next mocap frame corrects it
+  if (!(a > 1e-15) || !std::isfinite(a)) return Eigen::Matrix3d::Identity();
   return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
 }
 
@@ -37,7 +43,7 @@ StateEstimator::StateEstimator(const RobotModel& model, StateEstimatorOptions op
 }
 
 void StateEstimator::addGyro(double stamp, const Eigen::Vector3d& w) noexcept {
-  if (!w.allFinite() || !std::isfinite(stamp) || stamp <= gyro_last_) return;
+  if (!usableRate(w) || !std::isfinite(stamp) || stamp <= gyro_last_) return;
   const double dt = gyro_last_ < 0 ? 0.0 : stamp - gyro_last_;
   gyro_last_ = stamp;
   gyro_t_[static_cast<std::size_t>(gyro_head_)] = stamp;
@@ -221,7 +227,7 @@ void StateEstimator::update(double time, const SensorReadings& in, RobotModel& m
   }
   const Eigen::Quaterniond quat(R_now_);
   q_.segment<4>(3) = quat.coeffs();
-  v_.segment<3>(3) = in.gyro.allFinite() ? in.gyro : Eigen::Vector3d::Zero();
+  v_.segment<3>(3) = usableRate(in.gyro) ? in.gyro : Eigen::Vector3d::Zero();
   // base linear velocity: legs in contact (Jacobians of the previous model update), else mocap
   Eigen::Vector3d vb = Eigen::Vector3d::Zero();
   int feet = 0;

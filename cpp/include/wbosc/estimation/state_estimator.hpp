@@ -2,7 +2,8 @@
 // the base/CoM state built on it (robot side; reads SensorReadings only).
 //
 // Orientation (Appendix C):
-//   * a fixed-size history of gyro samples (body-frame angular velocity, time-stamped);
+//   * a fixed-size history of gyro samples (body-frame angular velocity, time-stamped; a sample
+//     that is not finite or whose norm overflows, |ω| > 1e154 rad/s, is dropped);
 //   * on a (delayed) motion-capture frame captured at time k with n visible torso LEDs, fit the
 //     affine transform y_i = x + A z_i of the default LED pattern z_i (centred on its geometric
 //     centre) by regularised least squares over the visible LEDs (knockout, eqs. 52-57),
