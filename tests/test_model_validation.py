@@ -51,6 +51,14 @@ def drop_attr(kind, name, attr):
     return mutate
 
 
+def drop_child(kind, name, tag):
+    def mutate(root):
+        owner = (_link if kind == "link" else _joint)(root, name)
+        owner.remove(owner.find(tag))
+
+    return mutate
+
+
 # (case id, mutation, the name the message must quote, words the message must contain)
 CASES = [
     ("mass_nan", set_attr("link", "thigh_l", "inertial/mass", "value", "nan"), "thigh_l", ["mass", "nan", "finite"]),
@@ -94,6 +102,7 @@ CASES = [
     ("link_with_two_parents", set_attr("joint", "led_shank_l_fixed", "child", "link", "lfoot"), "lfoot",
      ["child of two joints"]),
     ("unknown_joint_type", set_attr("joint", "l_knee", "", "type", "revolut"), "l_knee", ["type", "revolut"]),
+    ("massless_moving_link", drop_child("link", "shank_l", "inertial"), "l_knee", ["moves nothing", "singular"]),
 ]
 
 

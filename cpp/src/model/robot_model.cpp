@@ -169,6 +169,26 @@ RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& op
   }
   m.armature = m.model.armature.tail(na);
   m.data = pin::Data(m.model);
+  // A joint that moves nothing with mass or inertia (a moving link without <inertial> whose
+  // subtree is massless too, and no armature) makes the mass matrix singular: every update
+  // would divide by zero. Refused here, naming the joint.
+  {
+    const Eigen::VectorXd q0 = pin::neutral(m.model);
+    pin::crba(m.model, m.data, q0);
+    m.data.M.triangularView<Eigen::StrictlyLower>() = m.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    const double scale = m.data.M.diagonal().maxCoeff();
+    pin::cholesky::decompose(m.model, m.data);
+    // the factorisation runs from the last dof to the first and a zero pivot spoils only the
+    // ancestors' pivots (NaN): the last joint with a bad pivot is the culprit
+    for (auto j = static_cast<pin::JointIndex>(m.model.njoints - 1); j >= 1; --j) {
+      const auto& joint = m.model.joints[j];
+      for (int c = joint.idx_v(); c < joint.idx_v() + joint.nv(); ++c)
+        if (!(m.data.D[c] > 1e-12 * scale))
+          fail("URDF file '" + urdf_path + "': joint '" + m.model.names[j] +
+               "' moves nothing with mass or inertia about its axis (the mass matrix is singular): give its "
+               "child link an <inertial>, or the joint an armature");
+    }
+  }
   for (const auto& inertia : m.model.inertias) m.total_mass += inertia.mass();
 
   // The base frame is the root link's body frame.
