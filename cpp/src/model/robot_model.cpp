@@ -13,11 +13,18 @@
 #include <pinocchio/multibody/model.hpp>
 #include <pinocchio/parsers/urdf.hpp>
 
+#include <console_bridge/console.h>
+#include <dlfcn.h>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <iostream>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
+
+#include "urdf_check.hpp"
 
 namespace wbosc {
 
@@ -52,6 +59,63 @@ namespace {
 
 [[noreturn]] void fail(const std::string& msg) { throw std::invalid_argument(msg); }
 
+// urdfdom reports through console_bridge, which prints to stderr. While a model loads, its
+// messages are captured instead, so that the caller gets them in the one exception message (and a
+// file urdfdom complains about is refused even when it would load). The library does not link
+// console_bridge itself (it comes with urdfdom, under Pinocchio's parser), so its two functions
+// are looked up in this library's own dependencies; if they cannot be found, urdfdom prints as
+// before and the checks below still decide.
+class UrdfdomMessages : public console_bridge::OutputHandler {
+ public:
+  UrdfdomMessages() {
+    static const Api api = lookup();
+    api_ = &api;
+    if (api_->use && api_->restore) api_->use(this);
+  }
+  ~UrdfdomMessages() override {
+    if (api_->use && api_->restore) api_->restore();
+  }
+  UrdfdomMessages(const UrdfdomMessages&) = delete;
+  UrdfdomMessages& operator=(const UrdfdomMessages&) = delete;
+  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR) {
+      errors_ += (errors_.empty() ? "" : "; ") + text;
+    } else if (level == console_bridge::CONSOLE_BRIDGE_LOG_WARN) {
+      std::cerr << "urdfdom warning: " << text << std::endl;  // not ours to judge: passed on
+    }
+  }
+  std::string errors() const {
+    std::string e = errors_;
+    std::replace(e.begin(), e.end(), '\n', ' ');
+    return e;
+  }
+
+ private:
+  struct Api {
+    void (*use)(console_bridge::OutputHandler*) = nullptr;
+    void (*restore)() = nullptr;
+  };
+  static Api lookup() {
+    Api api;
+    Dl_info self;
+    if (!dladdr(reinterpret_cast<void*>(&fail), &self) || !self.dli_fname) return api;
+    void* lib = dlopen(self.dli_fname, RTLD_LAZY | RTLD_NOLOAD);  // this library: its dependency tree
+    if (!lib) return api;
+    api.use = reinterpret_cast<void (*)(console_bridge::OutputHandler*)>(
+        dlsym(lib, "_ZN14console_bridge16useOutputHandlerEPNS_13OutputHandlerE"));
+    api.restore = reinterpret_cast<void (*)()>(dlsym(lib, "_ZN14console_bridge28restorePreviousOutputHandlerEv"));
+    dlclose(lib);  // RTLD_NOLOAD: drops only the reference taken above
+    return api;
+  }
+  const Api* api_ = nullptr;
+  std::string errors_;
+};
+
+std::mutex& loadMutex() {  // console_bridge's handler is process-wide
+  static std::mutex m;
+  return m;
+}
+
 }  // namespace
 
 RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& options)
@@ -65,13 +129,25 @@ RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& op
     const std::string text = ss.str();
     if (text.find("<robot") == std::string::npos)
       fail("URDF file '" + urdf_path + "' is malformed: it has no <robot> element");
+    // Our own reading first (urdf_check.hpp): what urdfdom would drop or accept silently.
+    urdf_check::XmlElement root;
+    try {
+      root = urdf_check::parseXml(text);
+    } catch (const std::invalid_argument& e) {
+      fail("URDF file '" + urdf_path + "' is malformed XML: " + e.what());
+    }
+    if (const std::string problem = urdf_check::checkUrdf(root); !problem.empty())
+      fail("URDF file '" + urdf_path + "': " + problem);
+    std::lock_guard<std::mutex> lock(loadMutex());
+    UrdfdomMessages messages;
     try {
       pin::urdf::buildModelFromXML(text, pin::JointModelFreeFlyer(), m.model);
     } catch (const std::exception& e) {
-      std::string what = e.what();
+      std::string what = messages.errors().empty() ? std::string(e.what()) : messages.errors();
       std::replace(what.begin(), what.end(), '\n', ' ');
       fail("URDF file '" + urdf_path + "' is malformed: " + what);
     }
+    if (!messages.errors().empty()) fail("URDF file '" + urdf_path + "' is malformed: " + messages.errors());
   }
   if (m.model.nv < 6 || m.model.njoints < 2) fail("URDF file '" + urdf_path + "' has no links");
   // Every joint after the free-flyer must be one-dof (revolute or prismatic): the actuation
@@ -93,6 +169,26 @@ RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& op
   }
   m.armature = m.model.armature.tail(na);
   m.data = pin::Data(m.model);
+  // A joint that moves nothing with mass or inertia (a moving link without <inertial> whose
+  // subtree is massless too, and no armature) makes the mass matrix singular: every update
+  // would divide by zero. Refused here, naming the joint.
+  {
+    const Eigen::VectorXd q0 = pin::neutral(m.model);
+    pin::crba(m.model, m.data, q0);
+    m.data.M.triangularView<Eigen::StrictlyLower>() = m.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    const double scale = m.data.M.diagonal().maxCoeff();
+    pin::cholesky::decompose(m.model, m.data);
+    // the factorisation runs from the last dof to the first and a zero pivot spoils only the
+    // ancestors' pivots (NaN): the last joint with a bad pivot is the culprit
+    for (auto j = static_cast<pin::JointIndex>(m.model.njoints - 1); j >= 1; --j) {
+      const auto& joint = m.model.joints[j];
+      for (int c = joint.idx_v(); c < joint.idx_v() + joint.nv(); ++c)
+        if (!(m.data.D[c] > 1e-12 * scale))
+          fail("URDF file '" + urdf_path + "': joint '" + m.model.names[j] +
+               "' moves nothing with mass or inertia about its axis (the mass matrix is singular): give its "
+               "child link an <inertial>, or the joint an armature");
+    }
+  }
   for (const auto& inertia : m.model.inertias) m.total_mass += inertia.mass();
 
   // The base frame is the root link's body frame.
@@ -156,13 +252,20 @@ std::vector<std::string> RobotModel::allFrameNames() const {
   return out;
 }
 
+bool RobotModel::hasFrame(const std::string& frame) const {
+  const auto& m = impl_->model;
+  return m.existFrame(frame) && (m.frames[m.getFrameId(frame)].type == pin::BODY ||
+                                 m.frames[m.getFrameId(frame)].type == pin::FIXED_JOINT);
+}
+
 int RobotModel::trackedFrameIndex(const std::string& frame) const {
   const auto& names = impl_->tracked_names;
   const auto it = std::find(names.begin(), names.end(), frame);
   if (it == names.end()) {
     std::string known;
     for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
-    fail("frame '" + frame + "' is not tracked by this model (tracked: " + (known.empty() ? "none" : known) + ")");
+    fail("frame '" + frame + "' is not tracked by this model (tracked: " + (known.empty() ? "none" : known) + ")" +
+         (hasFrame(frame) ? "" : "; it is not a frame of model '" + name() + "' either"));
   }
   return static_cast<int>(it - names.begin());
 }
@@ -179,7 +282,7 @@ Status RobotModel::setState(const Eigen::Ref<const Eigen::VectorXd>& q,
     if (!std::isfinite(q[i])) { m.last_error_index = static_cast<int>(i); return Status::kNonFiniteInput; }
   for (Eigen::Index i = 0; i < v.size(); ++i)
     if (!std::isfinite(v[i])) { m.last_error_index = static_cast<int>(m.model.nq + i); return Status::kNonFiniteInput; }
-  const double qn = q.segment<4>(3).norm();
+  const double qn = q.segment<4>(3).stableNorm();  // norm() overflows beyond 1e154 (to a zero quaternion)
   if (qn < 1e-6) { m.last_error_index = 3; return Status::kBadQuaternion; }
   m.q = q;
   m.q.segment<4>(3) /= qn;
@@ -268,8 +371,25 @@ Status RobotModel::update(const Eigen::Ref<const Eigen::VectorXd>& q,
   computeMassMatrix();
   computeNonlinearEffects();
   computeInverse();
+  // A finite but huge state (a position of 1e308, a velocity whose square overflows) gives
+  // non-finite results: an error, and no results until the next good update.
+  if (!resultsFinite()) {
+    impl_->updated = false;
+    impl_->last_error_index = -1;
+    return Status::kNonFiniteInput;
+  }
   impl_->updated = true;
   return Status::kOk;
+}
+
+bool RobotModel::resultsFinite() const noexcept {
+  const Impl& m = *impl_;
+  bool ok = m.A.allFinite() && m.Ainv.allFinite() && m.b.allFinite() && m.g.allFinite() && m.com.allFinite() &&
+            m.vcom.allFinite() && m.acom.allFinite() && m.Jcom.allFinite() && m.base_rot.allFinite();
+  for (std::size_t k = 0; ok && k < m.tracked_ids.size(); ++k)
+    ok = m.frame_pos[k].allFinite() && m.frame_rot[k].allFinite() && m.frame_J[k].allFinite() &&
+         m.frame_Jdqd[k].allFinite();
+  return ok;
 }
 
 int RobotModel::lastErrorIndex() const { return impl_->last_error_index; }

@@ -40,8 +40,13 @@ struct RobotModelOptions {
 
 class RobotModel {
  public:
-  // Throws std::invalid_argument with a message naming the problem (missing file, malformed
-  // URDF, unknown frame, wrong armature size). Construction is the only place that throws.
+  // Throws std::invalid_argument with a one-line message naming the problem (missing file,
+  // malformed URDF, a link or joint the load checks refuse, unknown frame, wrong armature size).
+  // Construction is the only place that throws. Load checks (docs/model.md): masses finite and
+  // positive; inertias finite, positive definite, principal moments satisfying the triangle
+  // inequality; origins, axes and limits finite (axes of non-zero length, lower <= upper);
+  // link and joint names present and unique; joints between existing links forming one tree.
+  // urdfdom's own messages are captured into the exception (not printed).
   explicit RobotModel(const std::string& urdf_path, const RobotModelOptions& options = {});
   ~RobotModel();
   RobotModel(RobotModel&&) noexcept;
@@ -64,16 +69,22 @@ class RobotModel {
   const std::vector<std::string>& trackedFrames() const;
   // Index into the tracked frames; throws std::invalid_argument for an untracked name.
   int trackedFrameIndex(const std::string& frame) const;
+  // A frame (URDF link or fixed joint) of the model, tracked or not.
+  bool hasFrame(const std::string& frame) const;
   // Neutral configuration: base at the origin with identity orientation, joints at zero.
   Eigen::VectorXd neutralConfiguration() const;
 
   // ---- per tick: real-time safe (no allocation, no exceptions, bounded work)
   // On a non-finite entry, a wrong size or a zero quaternion, returns an error status and leaves
-  // the previous results untouched. A non-unit quaternion is normalised.
+  // the previous results untouched. A non-unit quaternion is normalised. A finite state whose
+  // results are not finite (overflow: e.g. a position of 1e308) returns kNonFiniteInput with
+  // lastErrorIndex() −1, and the model counts as not updated until the next good update.
   Status update(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v) noexcept;
   // Index of the offending entry of the last failed update (-1 if none).
   int lastErrorIndex() const;
   bool updated() const;
+  // All results of the last update finite (update() checks it).
+  bool resultsFinite() const noexcept;
 
   // The parts of update(), in the order update() runs them; public for benchmarks and for
   // callers that need only some of them (each assumes the previous ones ran on this state).
