@@ -331,4 +331,4 @@ BALANCE = _experiment("balance", "unsupported balancing by continuous stepping o
 WALK = _experiment("walk", "walk to --goal X Y and keep balancing there", 20.0)
 TERRAIN_EXPERIMENT = _experiment(
     "terrain", "step over the 7 cm platform following a moving goal (Fig. 5)", 25.0,
-    success=lambda m: bool(m.get("crossed_platform")) and not m.get("fell", False))
+    success=lambda m: bool(m.get("crossed_platform")) and not m.get("fell", False) and not m.get("safe_state", False))

@@ -47,7 +47,8 @@ class Experiment:
     world: Callable[[str | None], dict]                # effective world configuration of a variant
     parameters: Callable[[str | None], dict]           # effective experiment parameters of a variant
     variants: tuple = ()                               # the first is the default
-    success: Callable[[dict], bool] = lambda m: not m.get("fell", False)
+    # default: it did not fall and did not give up (the robot's safe state, docs/world.md)
+    success: Callable[[dict], bool] = lambda m: not m.get("fell", False) and not m.get("safe_state", False)
     accepts: frozenset = frozenset({"world", "pushes", "state", "params"})  # which RunConfig parts apply
     video: bool = True
 
