@@ -43,8 +43,11 @@ class LocalPool:
         self.ctx = multiprocessing.get_context("forkserver")
         self.ctx.set_forkserver_preload(_PRELOAD)
         self.slots: list[cf.ProcessPoolExecutor | None] = [self._executor() for _ in range(jobs)]
-        # start every worker now (the server imports wbosc once; each worker is a fork of it)
-        cf.wait([ex.submit(os.getpid) for ex in self.slots])
+        # start every worker now (the server imports wbosc once; each worker is a fork of it) and
+        # warm it (the model files parsed), so the campaign's first runs pay no start-up
+        from .worker import warm
+
+        cf.wait([ex.submit(warm) for ex in self.slots])
 
     def _executor(self) -> cf.ProcessPoolExecutor:
         from .worker import init_worker
@@ -72,7 +75,12 @@ class LocalPool:
                 done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
                 for fut in done:
                     slot, index, proc = running.pop(fut)
-                    free.append(slot)
+                    if fut.exception() is None and pending:
+                        # the slot's next run starts before this result is written: no idle worker
+                        nxt = pending.pop()
+                        running[self.slots[slot].submit(fn, *args_of(nxt))] = (slot, nxt, proc)
+                    else:
+                        free.append(slot)
                     try:
                         yield index, fut.result(), None
                     except cf.process.BrokenProcessPool:

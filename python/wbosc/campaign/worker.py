@@ -66,6 +66,17 @@ def run_one(spec_dict: dict, index: int, folder: str | None = None, keep: str | 
     return row
 
 
+def warm() -> int:
+    """Parse the model files once in a new worker (what every run's first call would pay)."""
+    import os
+
+    from ..models import hume
+
+    info = hume()
+    info.robot_model(tracked_frames=list(info.metadata["torso_leds"]))
+    return os.getpid()
+
+
 def init_worker(campaign_pid: int | None = None) -> None:
     """Workers leave Ctrl-C to the campaign process, which stops them and records nothing
     half-done; and a worker ends when the campaign process is gone (even killed with SIGKILL),
