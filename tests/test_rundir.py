@@ -66,7 +66,7 @@ def _start(args, tmp_path, name):
 def _wait_for_temporary(parent, out, proc, timeout=120):
     t0 = time.time()
     while time.time() - t0 < timeout:
-        if any(p.name.startswith(f".{out.name}.lock") for p in parent.iterdir()):
+        if any(p.name == f".{out.name}.wbosc-lock" for p in parent.iterdir()):
             return
         assert proc.poll() is None
         time.sleep(0.02)

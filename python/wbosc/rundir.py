@@ -77,8 +77,11 @@ def path_lock(path, what: str = "output"):
         yield
         return
     path.parent.mkdir(parents=True, exist_ok=True)
-    lock = path.parent / f".{path.name}.lock"
-    fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+    lock = path.parent / f".{path.name}.wbosc-lock"
+    try:  # created by us (and removed after), or left by a killed wbosc: never a user's file removed
+        fd, created = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_RDWR, 0o644), True
+    except FileExistsError:
+        fd, created = os.open(lock, os.O_RDWR), False
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -89,8 +92,9 @@ def path_lock(path, what: str = "output"):
             yield
         finally:
             _HELD.discard(key)
-            with contextlib.suppress(OSError):
-                os.unlink(lock)
+            if created:
+                with contextlib.suppress(OSError):
+                    os.unlink(lock)
     finally:
         os.close(fd)
 

@@ -301,17 +301,9 @@ def outcome_metrics(sim) -> dict:
 
 def json_safe(value):
     """A metrics structure with every non-finite float replaced by None (JSON has no NaN)."""
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
+    from ..rundir import finite_json
+
+    return finite_json(value)
 
 
 # The world of the last simulation built (saved into run folders: world.xml renders the video,
