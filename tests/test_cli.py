@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 
 def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "wbosc.cli", *args], capture_output=True, text=True)
@@ -20,13 +22,17 @@ def test_info_hume():
 
 def test_bench_json(tmp_path):
     path = tmp_path / "b.json"
-    r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--campaign-runs", "2", "--campaign-duration",
-                "0.5", "--no-ray", "--json", str(path))
+    r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--campaign-runs", "2", "--campaign-repeats",
+                "1", "--campaign-duration", "0.5", "--no-ray", "--json", str(path))
     assert r.returncode == 0, r.stderr
     records = json.loads(path.read_text())
     campaign = [rec for rec in records if rec["name"].startswith("campaign.")]
     assert [rec["name"] for rec in campaign] == ["campaign.local"]
-    assert 0 < campaign[0]["parallel_efficiency"] and campaign[0]["jobs"] >= 1
+    c = campaign[0]
+    assert 0 < c["parallel_efficiency"] and c["jobs"] >= 1 and c["repeats"] == 1
+    # the efficiency factors exactly into the machine's own scaling and the pool's cost
+    assert c["machine_scaling"] * c["pool_vs_plain"] == pytest.approx(c["parallel_efficiency"])
+    assert 0 < c["pool_utilisation"] <= 1.05 and c["cpu_inflation"] > 0
     records = [rec for rec in records if not rec["name"].startswith("campaign.")]
     names = {rec["name"] for rec in records}
     assert {"model.update", "model.update.python", "model.update.mass_matrix"} <= names

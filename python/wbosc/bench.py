@@ -166,47 +166,95 @@ def bench_tsid(program: str, samples: int) -> list[dict]:
     return out
 
 
-def bench_campaign(runs: int = 16, duration: float = 10.0, ray: bool = True) -> list[dict]:
-    """A campaign of `runs` realistic balance runs of `duration` s: through the local pool (all
-    cores), through one worker, and one after the other in this process, in the same run.
-    parallel_efficiency = sequential / (jobs x pool wall); per-run overhead = (one-worker wall -
-    sequential) / runs, also as a fraction of one run. With Ray installed, the same through a
-    local Ray cluster (its start-up reported apart)."""
+def _bare_share(spec_dict: dict, indices: list[int], barrier, results) -> None:
+    """One of `jobs` plain processes (no pool, no result writing): warm up, wait for the others,
+    then run its share of the campaign and report its wall and CPU time."""
+    from .campaign.worker import run_one
+
+    run_one(spec_dict, indices[0])  # imports, model files and caches, as a pool worker's warm-up
+    barrier.wait()
+    t0, c0 = time.perf_counter(), time.process_time()
+    for i in indices:
+        run_one(spec_dict, i)
+    results.put((time.perf_counter() - t0, time.process_time() - c0))
+
+
+def _plain(d: dict, runs: int, jobs: int) -> tuple[float, float]:
+    """The campaign split over `jobs` plain processes: (wall, CPU). They start from the same
+    forkserver as the pool's workers (a clean process that imported wbosc), not as forks of this
+    one: runs in this process, after the other benchmarks, measured 10-25 % slower."""
+    import multiprocessing
+
+    from .campaign.executors import _PRELOAD
+
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(_PRELOAD)
+    barrier, results = ctx.Barrier(jobs), ctx.Queue()
+    procs = [ctx.Process(target=_bare_share, args=(d, list(range(j, runs, jobs)), barrier, results))
+             for j in range(jobs)]
+    for p in procs:
+        p.start()
+    shares = [results.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return max(w for w, _ in shares), sum(c for _, c in shares)
+
+
+def bench_campaign(runs: int = 16, duration: float = 10.0, ray: bool = True, repeats: int = 3) -> list[dict]:
+    """A campaign of `runs` realistic balance runs of `duration` s: one after the other in one
+    process, split over `jobs` plain processes that share nothing but the machine, through the
+    local pool (all cores) and through one worker; the four back to back, `repeats` times.
+
+    parallel_efficiency = sequential / (jobs x pool wall). It factors into what the machine gives
+    `jobs` CPU-bound processes at once (machine_scaling = sequential / (jobs x plain wall)) and what
+    the pool costs on top (pool_vs_plain = plain wall / pool wall). pool_utilisation = the runs'
+    CPU time / (jobs x pool wall) says whether the pool kept every core busy; cpu_inflation = the
+    runs' CPU time in the pool / alone says how much slower each core ran with the others busy.
+    Per-run overhead = (one-worker wall - sequential) / runs, also as a fraction of one run. Each
+    ratio is taken within a repetition (the machine's speed drifts between them) and reported as
+    the median over repetitions. With Ray installed, the same through a local Ray cluster (its
+    start-up reported apart), once."""
     import os
     import pathlib
+    import statistics
     import tempfile
 
     from .campaign import runner
     from .campaign.spec import Spec
-    from .campaign.worker import run_one
 
     spec = Spec.from_dict({"campaign": {"name": "bench", "experiment": "balance", "variant": "realistic",
                                         "runs": runs, "duration": duration, "seed": 0}})
     d = spec.to_dict()
-    run_one(d, 0)  # warm-up: imports and caches
-    t0 = time.perf_counter()
-    for i in range(runs):
-        run_one(d, i)
-    seq = time.perf_counter() - t0
     jobs = os.cpu_count() or 1
-    out = []
+    reps = []
     with tempfile.TemporaryDirectory() as tmp:
-        pool = runner.run(spec, pathlib.Path(tmp) / "pool", jobs=jobs, quiet=True, report=False)
-        one = runner.run(spec, pathlib.Path(tmp) / "one", jobs=1, quiet=True, report=False)
-        per_run = seq / runs
+        for k in range(max(1, repeats)):
+            seq, seq_cpu = _plain(d, runs, 1)
+            plain, plain_cpu = _plain(d, runs, jobs)
+            pool = runner.run(spec, pathlib.Path(tmp) / f"pool{k}", jobs=jobs, quiet=True, report=False)
+            pool_cpu = sum(r["cpu_time_s"] for r in runner.read_rows(pathlib.Path(tmp) / f"pool{k}"))
+            one = runner.run(spec, pathlib.Path(tmp) / f"one{k}", jobs=1, quiet=True, report=False)
+            over = (one["wall_s"] - one["start_s"] - seq) / runs
+            reps.append({"sequential_wall_s": seq, "sequential_cpu_s": seq_cpu, "plain_wall_s": plain,
+                         "plain_cpu_s": plain_cpu, "pool_wall_s": pool["wall_s"], "pool_start_s": pool["start_s"],
+                         "pool_cpu_s": pool_cpu, "one_worker_wall_s": one["wall_s"],
+                         "parallel_efficiency": seq / (jobs * pool["wall_s"]),
+                         "parallel_efficiency_after_start": seq / (jobs * (pool["wall_s"] - pool["start_s"])),
+                         "machine_scaling": seq / (jobs * plain),
+                         "pool_vs_plain": plain / pool["wall_s"],
+                         "pool_utilisation": pool_cpu / (jobs * pool["wall_s"]),
+                         "cpu_inflation": pool_cpu / seq_cpu,
+                         "overhead_per_run_s": over, "overhead_fraction_of_run": over / (seq / runs)})
         rec = {"name": "campaign.local", "build_type": _core.build_type, "runs": runs, "run_duration_s": duration,
-               "jobs": jobs, "sequential_wall_s": seq, "pool_wall_s": pool["wall_s"],
-               "pool_start_s": pool["start_s"], "one_worker_wall_s": one["wall_s"],
-               "parallel_efficiency": seq / (jobs * pool["wall_s"]),
-               "parallel_efficiency_after_start": seq / (jobs * (pool["wall_s"] - pool["start_s"])),
-               "overhead_per_run_s": (one["wall_s"] - one["start_s"] - seq) / runs,
-               "overhead_fraction_of_run": (one["wall_s"] - one["start_s"] - seq) / runs / per_run}
-        out.append(rec)
+               "jobs": jobs, "repeats": len(reps),
+               **{key: statistics.median(r[key] for r in reps) for key in reps[0]}, "repetitions": reps}
+        out = [rec]
         if ray:
             try:
                 import ray as _ray  # noqa: F401
             except ImportError:
                 return out
+            seq = rec["sequential_wall_s"]
             r = runner.run(spec, pathlib.Path(tmp) / "ray", ray="local", jobs=jobs, quiet=True, report=False)
             out.append({"name": "campaign.ray", "build_type": _core.build_type, "runs": runs,
                         "run_duration_s": duration, "jobs": jobs, "sequential_wall_s": seq, "ray_wall_s": r["wall_s"],
@@ -216,7 +264,7 @@ def bench_campaign(runs: int = 16, duration: float = 10.0, ray: bool = True) -> 
 
 
 def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None, campaign_runs: int = 0,
-        campaign_duration: float = 10.0, campaign_ray: bool = True) -> list[dict]:
+        campaign_duration: float = 10.0, campaign_ray: bool = True, campaign_repeats: int = 3) -> list[dict]:
     ticks = bench_ticks(samples) + (bench_tsid(tsid, samples) if tsid else [])
     by = {r["name"]: r for r in ticks}
     if tsid:
@@ -224,7 +272,8 @@ def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
     by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
     return (bench_model(samples) + ticks + bench_estimator(samples) + bench_planner(min(samples, 2000))
-            + bench_loop(loop_duration) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray) if campaign_runs else []))
+            + bench_loop(loop_duration) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
+                                         if campaign_runs else []))
 
 
 def format_table(records: list[dict]) -> str:
@@ -236,6 +285,10 @@ def format_table(records: list[dict]) -> str:
                          f"{r['run_duration_s']:g} s on {r['jobs']} jobs"
                          + (f", overhead {1e3 * r['overhead_per_run_s']:.1f} ms/run "
                             f"({100 * r['overhead_fraction_of_run']:.1f} % of a run)" if "overhead_per_run_s" in r else ""))
+            if "machine_scaling" in r:
+                lines.append(f"{'':34s} = machine scaling {r['machine_scaling']:.3f} (plain processes) x pool "
+                             f"{r['pool_vs_plain']:.3f}; cores busy {100 * r['pool_utilisation']:.1f} %, "
+                             f"CPU per run x{r['cpu_inflation']:.3f} with all cores busy")
             continue
         if "real_time_factor" in r:
             extra = "".join(f"  {k}={v:.3f}" for k, v in r.items() if k.startswith(("share", "ratio")))

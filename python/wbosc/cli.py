@@ -159,11 +159,11 @@ def _cmd_bench(args) -> int:
         raise InputError(f"--tsid: '{args.tsid}' is not an executable (build it with `make bench`)")
     if args.json:
         bench.check_json_path(args.json)  # before the benchmarks: refuse a file wbosc did not write
-    if args.campaign_runs < 0 or not args.campaign_duration > 0:
-        raise InputError("--campaign-runs must be >= 0 and --campaign-duration positive")
+    if args.campaign_runs < 0 or not args.campaign_duration > 0 or args.campaign_repeats < 1:
+        raise InputError("--campaign-runs must be >= 0, --campaign-duration positive and --campaign-repeats >= 1")
     records = bench.run(samples=args.samples, loop_duration=args.loop_duration, tsid=args.tsid,
                         campaign_runs=args.campaign_runs, campaign_duration=args.campaign_duration,
-                        campaign_ray=not args.no_ray)
+                        campaign_ray=not args.no_ray, campaign_repeats=args.campaign_repeats)
     print(bench.format_table(records))
     if args.json:
         bench.write_json(records, args.json)
@@ -244,9 +244,11 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument("--samples", type=int, default=5000)
     pb.add_argument("--loop-duration", type=float, default=5.0, help="simulated seconds per closed-loop run")
     pb.add_argument("--campaign-runs", type=int, default=16, metavar="N",
-                    help="campaign speed: N balance runs through the local pool, one worker, Ray, and one after "
-                         "the other (0: skip)")
+                    help="campaign speed: N balance runs one after the other, in plain processes, through the "
+                         "local pool, one worker and Ray (0: skip)")
     pb.add_argument("--campaign-duration", type=float, default=10.0, help="simulated seconds per campaign run")
+    pb.add_argument("--campaign-repeats", type=int, default=3, metavar="K",
+                    help="campaign speed: repeat the measurement K times back to back and report medians")
     pb.add_argument("--no-ray", action="store_true", help="skip the campaign through a local Ray cluster")
     pb.add_argument("--tsid", default=None, metavar="PROGRAM",
                     help="the TSID benchmark program (build/tsid-bench/tsid_bench, built by `make bench`): "

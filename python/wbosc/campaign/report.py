@@ -350,7 +350,7 @@ def make_plots(folder: pathlib.Path, spec: dict, rows: list[dict], summary: dict
         out.append(plots / f"focus_{m}.png")
         fig.savefig(out[-1], dpi=80)
         plt.close(fig)
-    metrics = [k for k in summary["metrics"] if k not in ("real_time_factor", "wall_time_s") and
+    metrics = [k for k in summary["metrics"] if k not in ("real_time_factor", "wall_time_s", "cpu_time_s") and
                not k.startswith("time_share")][:12]
     if metrics:
         cols = 3

@@ -140,7 +140,8 @@ def _loop(spec, folder, executor, args_of, todo, done, quiet) -> None:
             if row is None:
                 values = spec.values(index)
                 row = {"run": index, "seed": spec.run_config(index, values).seed, **values, "status": "error",
-                       "success": None, "error": error, "wall_time_s": None}
+                       "success": None, "error": error, "wall_time_s": None,
+                       "cpu_time_s": None}
             cfg = spec.run_config(index)
             exp = spec.experiment
             atomic_write_text(folder / "configs" / f"run-{index:06d}.toml",

@@ -31,7 +31,7 @@ DISTRIBUTIONS = {"uniform", "normal", "choice", "integers"}
 PUSH_KEYS = {"push.impulse": 0.0, "push.direction_deg": 0.0, "push.start": 3.0, "push.duration": 0.1,
              "push.vertical_deg": 0.0}
 RUN_KEYS = {"seed", "duration", "variant"}
-RESERVED_COLUMNS = {"run", "seed", "status", "wall_time_s", "error", "success"}
+RESERVED_COLUMNS = {"run", "seed", "status", "wall_time_s", "cpu_time_s", "error", "success"}
 _CONDITION_OPS = ("<=", ">=", "==", "!=", "<", ">")
 
 

@@ -6,7 +6,8 @@ import math
 import pathlib
 import time
 
-VOLATILE = ("real_time_factor", "time_share_physics", "time_share_robot", "time_share_logging", "wall_time_s")
+VOLATILE = ("real_time_factor", "time_share_physics", "time_share_robot", "time_share_logging", "wall_time_s",
+            "cpu_time_s")
 _SPECS: dict = {}
 
 
@@ -41,7 +42,7 @@ def run_one(spec_dict: dict, index: int, folder: str | None = None, keep: str | 
     from ..errors import InputError
     from ..rundir import finite_json
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     spec = _spec(spec_dict)
     values = spec.values(index)
     cfg = spec.run_config(index, values)
@@ -63,6 +64,7 @@ def run_one(spec_dict: dict, index: int, folder: str | None = None, keep: str | 
     except Exception as e:  # a bug or a crash inside the run: recorded, never a robot fall
         row.update(status="error", success=None, error=f"{type(e).__name__}: {' '.join(str(e).split())}"[:500])
     row["wall_time_s"] = time.perf_counter() - t0
+    row["cpu_time_s"] = time.process_time() - c0  # the worker's CPU time: wall minus waiting for a core
     return row
 
 
