@@ -46,6 +46,7 @@ add_library(wbosc SHARED
   cpp/src/behavior/stand_behavior.cpp
   cpp/src/planning/phase_space_planner.cpp
   cpp/src/locomotion/walking_behavior.cpp
+  cpp/src/terrain/height_map.cpp
 )
 add_library(wbosc::wbosc ALIAS wbosc)
 target_include_directories(wbosc PUBLIC

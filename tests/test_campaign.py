@@ -331,7 +331,8 @@ def test_an_unanswered_ray_address_and_foreign_folders_are_refused(local, spec_f
 def test_builtin_specs_are_valid_and_listed():
     r = cli("campaign", "list")
     assert r.returncode == 0
-    for name in ("push-envelope", "terrain", "long-balance", "model-error", "wedge-torque-error"):
+    for name in ("push-envelope", "terrain", "long-balance", "model-error", "wedge-torque-error", "terrain-stairs",
+                 "terrain-slope", "terrain-rough", "terrain-slippery"):
         assert name in r.stdout
         s = spec_mod.load(name)
         assert s.runs >= 20 and s.dumps()

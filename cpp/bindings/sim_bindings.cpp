@@ -1,6 +1,7 @@
 // Python bindings of the world side (Simulation) and of the robot software run inside it.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
@@ -302,14 +303,74 @@ void bindSim(nb::module_& mod) {
       .def_rw("kp", &wbosc::TaskGains::kp)
       .def_rw("ki", &wbosc::TaskGains::ki)
       .def_rw("kd", &wbosc::TaskGains::kd);
+  nb::class_<wbosc::HeightMap>(mod, "HeightMap",
+                              "Terrain heights on a regular grid, row-major (ny rows along y, nx columns along x).")
+      .def(nb::init<>())
+      .def("__init__", [](wbosc::HeightMap* m, double x0, double y0, double resolution, const RowMatrix& heights) {
+        new (m) wbosc::HeightMap{};
+        m->x0 = x0;
+        m->y0 = y0;
+        m->resolution = resolution;
+        m->ny = static_cast<int>(heights.rows());
+        m->nx = static_cast<int>(heights.cols());
+        m->heights = Eigen::Map<const Eigen::VectorXd>(heights.data(), heights.size());
+        m->validate();
+      }, "x0"_a, "y0"_a, "resolution"_a, "heights"_a)
+      .def_ro("x0", &wbosc::HeightMap::x0)
+      .def_ro("y0", &wbosc::HeightMap::y0)
+      .def_ro("resolution", &wbosc::HeightMap::resolution)
+      .def_ro("nx", &wbosc::HeightMap::nx)
+      .def_ro("ny", &wbosc::HeightMap::ny)
+      .def_prop_ro("grid", [](const wbosc::HeightMap& m) {
+        return RowMatrix(Eigen::Map<const RowMatrix>(m.heights.data(), m.ny, m.nx));
+      })
+      .def("height", &wbosc::HeightMap::height, "x"_a, "y"_a);
+  nb::class_<wbosc::TerrainOptions> to(mod, "TerrainOptions");
+  to.def(nb::init<>());
+#define F(name) to.def_rw(#name, &wbosc::TerrainOptions::name);
+  F(com_spacing) F(edge_height) F(edge_keepout) F(edge_search)
+#undef F
+  nb::class_<wbosc::Terrain>(mod, "Terrain", "What the stepping derives from a height map (height_map.hpp).")
+      .def(nb::init<wbosc::HeightMap, wbosc::TerrainOptions>(), "map"_a, "options"_a = wbosc::TerrainOptions{})
+      .def("ground", &wbosc::Terrain::ground, "x"_a, "y"_a)
+      .def("smooth_ground", &wbosc::Terrain::smoothGround, "x"_a, "y"_a)
+      .def("smooth_ground_derivatives", [](const wbosc::Terrain& t, double x, double y) {
+        double h, hx, hy, hxx, hxy, hyy;
+        t.comSurface().evaluate(x, y, h, hx, hy, hxx, hxy, hyy);
+        return std::array<double, 6>{h - t.comSurface().offset(), hx, hy, hxx, hxy, hyy};
+      }, "x"_a, "y"_a, "(h, h_x, h_y, h_xx, h_xy, h_yy) of the smoothed ground")
+      .def("max_ground", &wbosc::Terrain::maxGround, "xa"_a, "xb"_a, "ya"_a, "yb"_a)
+      .def("near_edge", &wbosc::Terrain::nearEdge, "x"_a, "y"_a)
+      .def("keep_off_edges", [](const wbosc::Terrain& t, double x, double y) {
+        const Eigen::Vector2d p = t.keepOffEdges(x, y);
+        return std::array<double, 2>{p[0], p[1]};
+      }, "x"_a, "y"_a);
   using wbosc::WalkingOptions;
+  nb::class_<wbosc::WalkingTiming> wt(mod, "WalkingTiming");
+  wt.def(nb::init<>());
+#define F(name) wt.def_rw(#name, &wbosc::WalkingTiming::name);
+  F(transition) F(lifting) F(landing) F(dual_support) F(max_late) F(plan_fraction) F(release_time)
+#undef F
+  nb::class_<wbosc::SwingOptions> sw(mod, "SwingOptions");
+  sw.def(nb::init<>());
+#define F(name) sw.def_rw(#name, &wbosc::SwingOptions::name);
+  F(lift_height) F(clearance) F(reach) F(touchdown_speed) F(quintic)
+#undef F
+  nb::class_<wbosc::StepPlanningOptions> sp(mod, "StepPlanningOptions");
+  sp.def(nb::init<>());
+#define F(name) sp.def_rw(#name, &wbosc::StepPlanningOptions::name);
+  F(params) F(rate_lead) F(com_height) F(pivot_at_footstep) F(goal_speed) F(goal_x_end)
+#undef F
+  nb::class_<wbosc::WalkingEstimatorOptions> we(mod, "WalkingEstimatorOptions");
+  we.def(nb::init<>());
+#define F(name) we.def_rw(#name, &wbosc::WalkingEstimatorOptions::name);
+  F(led_pattern) F(lambda) F(use_truth_state) F(settle_time)
+#undef F
   nb::class_<WalkingOptions> wo(mod, "WalkingOptions");
   wo.def(nb::init<>());
 #define F(name) wo.def_rw(#name, &WalkingOptions::name);
-  F(urdf) F(armature) F(led_pattern) F(estimator_lambda) F(use_truth_state) F(transition) F(lifting) F(landing)
-  F(dual_support) F(lift_height) F(touchdown_speed) F(max_late) F(plan_fraction) F(planner_rate_lead) F(estimator_settle_time) F(planner) F(com_height) F(surface)
-  F(surface_rise) F(surface_x0) F(surface_x1) F(surface_x2) F(surface_x3) F(goal_speed) F(goal_x_end) F(true_ground) F(swing_quintic) F(edge_lift) F(edge_keepout) F(dual_gains)
-  F(single_gains) F(torque_limit_stance) F(release_time) F(dt) F(foot_radius) F(first_swing_left) F(faults)
+  F(urdf) F(armature) F(timing) F(swing) F(planner) F(estimator) F(terrain) F(terrain_options) F(dual_gains)
+  F(single_gains) F(torque_limit_stance) F(dt) F(foot_radius) F(first_swing_left) F(faults)
 #undef F
   nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")
       .def(nb::init<WalkingOptions>(), "options"_a)

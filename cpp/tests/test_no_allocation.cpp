@@ -214,11 +214,21 @@ int main() {
   wbosc::WalkingOptions wk;
   wk.urdf = std::string(WBOSC_MODELS_DIR) + "/hume/hume.urdf";
   wk.armature = Eigen::VectorXd::Constant(6, 0.1);
-  wk.led_pattern = eo.led_pattern;
+  wk.estimator.led_pattern = eo.led_pattern;
+  // a perceived ground with a 7 cm step ahead: every tick queries it (heights, the CoM surface)
+  wk.terrain.x0 = -1.0;
+  wk.terrain.y0 = -0.5;
+  wk.terrain.resolution = 0.02;
+  wk.terrain.nx = 150;
+  wk.terrain.ny = 50;
+  wk.terrain.heights = Eigen::VectorXd::Zero(150 * 50);
+  for (int iy = 0; iy < 50; ++iy)
+    for (int ix = 0; ix < 150; ++ix)
+      if (-1.0 + 0.02 * ix >= 0.1) wk.terrain.heights[iy * 150 + ix] = 0.07;
   wk.dual_gains = {Eigen::Vector4d(200, 200, 200, 200), Eigen::Vector4d::Zero(), Eigen::Vector4d(20, 20, 20, 20)};
   wk.single_gains = {Eigen::VectorXd::Constant(6, 200.0), Eigen::VectorXd::Zero(6), Eigen::VectorXd::Constant(6, 20.0)};
   wk.torque_limit_stance = Eigen::VectorXd::Constant(6, 150.0);
-  wk.release_time = 0.1;
+  wk.timing.release_time = 0.1;
   wbosc::WalkingBehavior walker(wk);
   wbosc::RobotCommand walk_cmd;
   walk_cmd.torque = Eigen::VectorXd::Zero(6);

@@ -67,10 +67,10 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options) : opt_(std::move(option
   lfoot_ = model_->trackedFrameIndex("lfoot");
   rfoot_ = model_->trackedFrameIndex("rfoot");
   StateEstimatorOptions eo;
-  eo.led_pattern = opt_.led_pattern;
+  eo.led_pattern = opt_.estimator.led_pattern;
   eo.foot_frames = {lfoot_, rfoot_};
-  eo.lambda = opt_.estimator_lambda;
-  state_ = std::make_unique<StateSource>(*model_, eo, opt_.use_truth_state);
+  eo.lambda = opt_.estimator.lambda;
+  state_ = std::make_unique<StateSource>(*model_, eo, opt_.estimator.use_truth_state);
   for (const TaskGains* g : {&opt_.dual_gains, &opt_.single_gains}) {
     const Eigen::Index n = g == &opt_.dual_gains ? 4 : 6;
     if (g->kp.size() != n || g->ki.size() != n || g->kd.size() != n)
@@ -100,13 +100,10 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options) : opt_(std::move(option
   };
   single_left_ = single("lfoot", "rfoot");
   single_right_ = single("rfoot", "lfoot");
-  const double h0 = opt_.com_height > 0 ? opt_.com_height : 0.8;
-  if (opt_.surface == 1)
-    surface_ = std::make_unique<PiecewiseSurface>(h0, opt_.surface_rise, opt_.surface_x0, opt_.surface_x1, opt_.surface_x2,
-                                                  opt_.surface_x3);
-  else
-    surface_ = std::make_unique<FlatSurface>(h0);
-  pip_ = std::make_unique<PrismaticInvertedPendulum>(*surface_);
+  const double h0 = opt_.planner.com_height > 0 ? opt_.planner.com_height : 0.8;
+  terrain_ = std::make_unique<Terrain>(opt_.terrain, opt_.terrain_options);  // validates the map
+  terrain_->comSurface().setOffset(h0);
+  pip_ = std::make_unique<PrismaticInvertedPendulum>(terrain_->comSurface());
   planner_ = std::make_unique<PhaseSpacePlanner>(*pip_);
   tau_ = Eigen::VectorXd::Zero(model_->numActuated());
   swing_left_ = opt_.first_swing_left;
@@ -119,21 +116,6 @@ void WalkingBehavior::provideTruth(const Eigen::VectorXd& q, const Eigen::Vector
   state_->provideTruth(q, v);
 }
 
-double WalkingBehavior::groundHeight(double x, double y) const noexcept {
-  // the walking surface is the CoM surface minus the nominal CoM height
-  return surface_->height(x, y) - com_height_;
-}
-
-std::array<double, 2> WalkingBehavior::platformEdges() const noexcept {
-  return {0.5 * (opt_.surface_x0 + opt_.surface_x1), 0.5 * (opt_.surface_x2 + opt_.surface_x3)};
-}
-
-double WalkingBehavior::terrainHeight(double x, double y) const noexcept {
-  if (opt_.surface != 1) return groundHeight(x, y);
-  const auto e = platformEdges();
-  return x >= e[0] && x <= e[1] ? opt_.surface_rise : 0.0;
-}
-
 void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
   phase_ = phase;
   phase_start_ = time;
@@ -142,12 +124,11 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
       // eq. 2 from the last dual-support torque: the lifting foot's reaction force
       transition_force_ = dual_->transitionForce(swing_left_ ? 0 : 1);
       lift_start_ = model_->framePosition(swingFootFrame());
-      // clear the terrain within a step's reach: the lift height is added to the highest ground
-      // within ±0.35 m of the lift-off point (a step up onto the platform needs it)
-      lift_clearance_ = 0.0;
-      for (int k = -7; k <= 7; ++k) {
-        const double x = lift_start_[0] + 0.05 * k;
-        lift_clearance_ = std::max(lift_clearance_, groundHeight(x, lift_start_[1]) - groundHeight(lift_start_[0], lift_start_[1]));
+      // clear the terrain within a step's reach: the highest ground within ±reach along x and
+      // ±0.05 m along y of the lift-off point, above the lift-off ground (from the height map)
+      {
+        const double r = opt_.swing.reach, x = lift_start_[0], y = lift_start_[1];
+        lift_clearance_ = std::max(0.0, terrain_->maxGround(x - r, x + r, y - 0.05, y + 0.05) - terrain_->ground(x, y));
       }
       WboscController& c = swing_left_ ? *single_right_ : *single_left_;
       c.resetIntegrals();
@@ -167,7 +148,10 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
       touchdown_time_ = time;
       landed_foot_ = swing_left_ ? 0 : 1;
       // run the dual-support controller once for f_dual->single of the foot that just landed
-      dual_->task(0).desired_position[0] = com_height_;
+      {
+        const Eigen::Vector3d c = model_->comPosition();
+        dual_->task(0).desired_position[0] = terrain_->comSurface().height(c[0], c[1]);
+      }
       if (dual_->compute(*model_) == Status::kOk) transition_force_ = dual_->transitionForce(swing_left_ ? 0 : 1);
       telemetry_[33] = time;
       break;
@@ -184,42 +168,50 @@ void WalkingBehavior::planStep(double time) noexcept {
   // time to the nominal switch (touchdown): the rest of the lifting phase plus the landing (when
   // the plan is only made on entering the landing, the landing alone)
   const double t_plan = time - phase_start_;
+  const WalkingTiming& T = opt_.timing;
   const double time_to_switch =
-      phase_ == WalkPhase::kLanding ? opt_.landing : std::max(0.0, opt_.lifting - t_plan) + opt_.landing;
+      phase_ == WalkPhase::kLanding ? T.landing : std::max(0.0, T.lifting - t_plan) + T.landing;
   const Eigen::Vector3d com = model_->comPosition();
   // The planner's CoM velocity leads the measured one by the torso's rotation rate: the velocity
-  // of a point `planner_rate_lead` above the CoM along the torso axis. With series elastic
+  // of a point `planner.rate_lead` above the CoM along the torso axis. With series elastic
   // actuators the torso rolls and pitches while the stance torques lag, and the point-mass
   // pendulum then under-predicts the divergence; the rate term steps further out in the
   // direction the torso falls (docs/experiments.md).
   const Eigen::Matrix3d Rb = model_->baseRotation();
   const Eigen::Vector3d omega = Rb * model_->v().segment<3>(3);
   const Eigen::Vector3d vcom =
-      model_->comVelocity() + omega.cross(Rb * Eigen::Vector3d(0.0, 0.0, opt_.planner_rate_lead));
+      model_->comVelocity() + omega.cross(Rb * Eigen::Vector3d(0.0, 0.0, opt_.planner.rate_lead));
   const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
-  PlannerParams p = opt_.planner;
+  PlannerParams p = opt_.planner.params;
   // adaptive step timing (off by default): the switch may come no sooner than the rest of the
   // lifting plus the shortest landing (planner.min_time_to_switch); the landing phase takes the shift
-  const double rest_lifting = phase_ == WalkPhase::kLanding ? 0.0 : std::max(0.0, opt_.lifting - t_plan);
-  p.min_time_to_switch = rest_lifting + opt_.planner.min_time_to_switch;
-  const double elapsed = std::max(0.0, time - opt_.release_time);
-  p.goal_x = opt_.planner.goal_x + opt_.goal_speed * elapsed;
-  if (opt_.goal_speed > 0) p.goal_x = std::min(p.goal_x, opt_.goal_x_end);
+  const double rest_lifting = phase_ == WalkPhase::kLanding ? 0.0 : std::max(0.0, T.lifting - t_plan);
+  p.min_time_to_switch = rest_lifting + opt_.planner.params.min_time_to_switch;
+  const double elapsed = std::max(0.0, time - T.release_time);
+  p.goal_x = opt_.planner.params.goal_x + opt_.planner.goal_speed * elapsed;
+  if (opt_.planner.goal_speed > 0) p.goal_x = std::min(p.goal_x, opt_.planner.goal_x_end);
   telemetry_[32] = p.goal_x;
   const PipState now{com[0], vcom[0], com[1], vcom[1]};
   // the pendulum's pivot is the ground under the stance foot
   const Eigen::Vector3d pivot(stance[0], stance[1], stance[2] - opt_.foot_radius);
-  plan_ = planner_->plan(now, pivot, time_to_switch, swing_left_ ? 1 : -1, groundHeight(com[0], com[1]), p);
-  double gx = plan_.footstep[0];
-  const double gy = plan_.footstep[1];
-  if (opt_.surface == 1 && opt_.edge_keepout > 0.0) {
-    // keep the footstep off the platform's edges: the nearest point at least edge_keepout away
-    for (const double e : platformEdges())
-      if (std::abs(gx - e) < opt_.edge_keepout) gx = gx < e ? e - opt_.edge_keepout : e + opt_.edge_keepout;
-    plan_.footstep[0] = gx;
+  // the next pivot's height: first the smoothed ground under the CoM; then, where the map's
+  // ground at that footstep differs by more than 5 mm (a step up or down), the plan once more
+  // with the footstep's own ground (the pendulum after the switch is as long as it will be)
+  const int side = swing_left_ ? 1 : -1;
+  const double z_guess = terrain_->smoothGround(com[0], com[1]);
+  plan_ = planner_->plan(now, pivot, time_to_switch, side, z_guess, p);
+  // off the map's edges (a riser, a stair's nosing): the nearest point at least edge_keepout away;
+  // the landing height is the map's own there
+  plan_.footstep = terrain_->keepOffEdges(plan_.footstep[0], plan_.footstep[1]);
+  const double z_foot = terrain_->ground(plan_.footstep[0], plan_.footstep[1]);
+  if (opt_.planner.pivot_at_footstep && std::abs(z_foot - z_guess) > 0.005) {
+    const int first_iterations = plan_.iterations;
+    plan_ = planner_->plan(now, pivot, time_to_switch, side, z_foot, p);
+    plan_.footstep = terrain_->keepOffEdges(plan_.footstep[0], plan_.footstep[1]);
+    plan_.iterations += first_iterations;
   }
-  const double gz = opt_.true_ground ? terrainHeight(gx, gy) : groundHeight(gx, gy);
-  landing_target_ = Eigen::Vector3d(gx, gy, gz + opt_.foot_radius);
+  const double gx = plan_.footstep[0], gy = plan_.footstep[1];
+  landing_target_ = Eigen::Vector3d(gx, gy, terrain_->ground(gx, gy) + opt_.foot_radius);
   planned_ = true;
   telemetry_.segment<2>(9) = plan_.footstep;
   telemetry_[11] = plan_.switch_state.x;
@@ -231,7 +223,7 @@ void WalkingBehavior::planStep(double time) noexcept {
   telemetry_[17] = plan_.clamped ? 1.0 : 0.0;
   telemetry_[18] = plan_.extension;
   telemetry_[50] = plan_.timing_shift;
-  landing_end_ = opt_.landing + plan_.extension + plan_.timing_shift;
+  landing_end_ = T.landing + plan_.extension + plan_.timing_shift;
 }
 
 void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
@@ -241,12 +233,11 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
   if (phase_ == WalkPhase::kLiftTransition) {
     swing.desired_position = lift_start_;
   } else if (phase_ == WalkPhase::kLifting) {
-    const double T = opt_.lifting, s = std::clamp(t / T, 0.0, 1.0);
+    const double T = opt_.timing.lifting, s = std::clamp(t / T, 0.0, 1.0);
     swing.desired_position = lift_start_;
-    // over terrain: edge_lift above the highest ground within reach, at least lift_height above the lift-off ground
-    const double H = opt_.edge_lift > 0.0 ? std::max(opt_.lift_height, lift_clearance_ + opt_.edge_lift)
-                                          : opt_.lift_height + lift_clearance_;
-    if (opt_.swing_quintic) {
+    // at least lift_height above the lift-off ground and clearance above the highest ground within reach
+    const double H = std::max(opt_.swing.lift_height, lift_clearance_ + opt_.swing.clearance);
+    if (opt_.swing.quintic) {
       double v, a;
       swing.desired_position[2] = quintic(lift_start_[2], lift_start_[2] + H, 0.0, T, t, v, a);
       swing.desired_velocity[2] = v;
@@ -256,14 +247,14 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
       swing.desired_velocity[2] = H * (6 * s - 6 * s * s) / T;
     }
   } else if (phase_ == WalkPhase::kLanding) {
-    // a third-order (with swing_quintic: fifth-order) polynomial to the landing point, arriving
+    // a third-order (with swing.quintic: fifth-order) polynomial to the landing point, arriving
     // with a small downward speed; after
     // the nominal time the foot keeps descending until the switch closes (late touchdown)
     const double T = std::max(landing_end_, 0.05);
     for (int k = 0; k < 3; ++k) {
       double v, a;
-      const double v1 = k == 2 ? -opt_.touchdown_speed : 0.0;
-      swing.desired_position[k] = opt_.swing_quintic ? quintic(landing_start_[k], landing_target_[k], v1, T, t, v, a)
+      const double v1 = k == 2 ? -opt_.swing.touchdown_speed : 0.0;
+      swing.desired_position[k] = opt_.swing.quintic ? quintic(landing_start_[k], landing_target_[k], v1, T, t, v, a)
                                                      : cubic(landing_start_[k], landing_target_[k], v1, T, t, v, a);
       swing.desired_velocity[k] = v;
       swing.desired_acceleration[k] = a;
@@ -289,7 +280,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   if (model_->updated()) {
     for (int c = 0; c < 2; ++c) {
       const Eigen::Vector3d p = model_->framePosition(c == 0 ? lfoot_ : rfoot_);
-      clearance[static_cast<std::size_t>(c)] = p[2] - opt_.foot_radius - terrainHeight(p[0], p[1]);
+      clearance[static_cast<std::size_t>(c)] = p[2] - opt_.foot_radius - terrain_->ground(p[0], p[1]);
     }
   }
   monitor_.check(time, in, stance, clearance, state_->estimator().lastFrameStamp(), last_torque_, released_, clean_);
@@ -301,7 +292,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
     telemetry_[49] = 1.0;
     return;
   }
-  if (landed_foot_ >= 0 && time - touchdown_time_ < opt_.estimator_settle_time)
+  if (landed_foot_ >= 0 && time - touchdown_time_ < opt_.estimator.settle_time)
     stance[static_cast<std::size_t>(landed_foot_)] = false;
   if (!state_->update(time, clean_, *model_, &stance)) return;
   const Eigen::Matrix3d R = model_->baseRotation();
@@ -315,18 +306,16 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   }
   const double yaw = std::atan2(R(1, 0), R(0, 0));
   if (!started_) {
-    // the CoM height surface starts at the height the robot is held at (unless configured)
+    // the CoM height surface starts at the height the robot is held at above the smoothed
+    // ground (unless configured)
     started_ = true;
-    if (opt_.com_height <= 0) {
-      com_height_ = model_->comPosition()[2];
-      if (opt_.surface == 1)
-        *static_cast<PiecewiseSurface*>(surface_.get()) = PiecewiseSurface(com_height_, opt_.surface_rise, opt_.surface_x0,
-                                                                            opt_.surface_x1, opt_.surface_x2, opt_.surface_x3);
-      else
-        *static_cast<FlatSurface*>(surface_.get()) = FlatSurface(com_height_);
+    if (opt_.planner.com_height <= 0) {
+      const Eigen::Vector3d c = model_->comPosition();
+      com_height_ = c[2] - terrain_->smoothGround(c[0], c[1]);
+      terrain_->comSurface().setOffset(com_height_);
     }
   }
-  if (!released_ && time >= opt_.release_time) {
+  if (!released_ && time >= opt_.timing.release_time) {
     released_ = true;
     yaw_ref_ = 0.0;
     enter(WalkPhase::kDual, time);
@@ -336,20 +325,20 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   const bool swing_contact = clean_.contact[swing_left_ ? 0 : 1];
   switch (phase_) {
     case WalkPhase::kDual:
-      if (released_ && t >= opt_.dual_support) enter(WalkPhase::kLiftTransition, time);
+      if (released_ && t >= opt_.timing.dual_support) enter(WalkPhase::kLiftTransition, time);
       break;
     case WalkPhase::kLiftTransition:
-      if (t >= opt_.transition) enter(WalkPhase::kLifting, time);
+      if (t >= opt_.timing.transition) enter(WalkPhase::kLifting, time);
       break;
     case WalkPhase::kLifting:
-      if (!planned_ && t >= opt_.plan_fraction * opt_.lifting) planStep(time);
-      if (t >= opt_.lifting) enter(WalkPhase::kLanding, time);
+      if (!planned_ && t >= opt_.timing.plan_fraction * opt_.timing.lifting) planStep(time);
+      if (t >= opt_.timing.lifting) enter(WalkPhase::kLanding, time);
       break;
     case WalkPhase::kLanding:
-      if ((swing_contact && t >= 0.3 * landing_end_) || t >= landing_end_ + opt_.max_late) enter(WalkPhase::kLandTransition, time);
+      if ((swing_contact && t >= 0.3 * landing_end_) || t >= landing_end_ + opt_.timing.max_late) enter(WalkPhase::kLandTransition, time);
       break;
     case WalkPhase::kLandTransition:
-      if (t >= opt_.transition) {
+      if (t >= opt_.timing.transition) {
         ++steps_;
         swing_left_ = !swing_left_;
         enter(WalkPhase::kDual, time);
@@ -360,7 +349,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   }
   // ---- the controller of the phase
   const Eigen::Vector3d com = model_->comPosition();
-  const double z_des = surface_->height(com[0], com[1]);
+  const double z_des = terrain_->comSurface().height(com[0], com[1]);
   WboscController* c = dual_.get();
   double w = 0.0;
   if (phase_ == WalkPhase::kStartup || phase_ == WalkPhase::kDual) {
@@ -374,8 +363,8 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
     Task& swing = c->task(2);
     swingReference(time, swing);
     swing.feedforward_force.setZero();
-    if (phase_ == WalkPhase::kLiftTransition) w = std::clamp(1.0 - t / opt_.transition, 0.0, 1.0);
-    if (phase_ == WalkPhase::kLandTransition) w = std::clamp(t / opt_.transition, 0.0, 1.0);
+    if (phase_ == WalkPhase::kLiftTransition) w = std::clamp(1.0 - t / opt_.timing.transition, 0.0, 1.0);
+    if (phase_ == WalkPhase::kLandTransition) w = std::clamp(t / opt_.timing.transition, 0.0, 1.0);
     swing.feedforward_force = w * transition_force_;  // f_trans = w f_dual->single (eq. 1)
     telemetry_.segment<3>(22) = swing.desired_position;
     telemetry_.segment<3>(19) = landing_target_;

@@ -11,6 +11,7 @@ delay, perfect sensors, ideal torque sources, the true state).
 from __future__ import annotations
 
 import functools
+import math
 import pathlib
 
 import numpy as np
@@ -50,16 +51,22 @@ def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397, shift=START_SHIFT):
                                  base_height=base_height)
 
 
-def walking_options(info, hume_cfg, params):
+def walking_options(info, hume_cfg, params, height_map=None):
+    """The robot software's options, grouped as WalkingOptions is (timing, swing, planner,
+    estimator, terrain), from config/hume.toml and the run's parameters."""
     o = _core.WalkingOptions()
     o.urdf = str(info.urdf)
     o.armature = info.armature
     model = info.robot_model(tracked_frames=list(info.metadata["torso_leds"]))
     model.update(model.neutral_configuration(), np.zeros(model.nv))
-    o.led_pattern = [model.frame_position(n) for n in info.metadata["torso_leds"]]
-    o.use_truth_state = params["state"] == "truth"
+    est = o.estimator
+    est.led_pattern = [model.frame_position(n) for n in info.metadata["torso_leds"]]
+    est.use_truth_state = params["state"] == "truth"
+    est.settle_time = params.get("settle_time", hume_cfg.get("estimator", {}).get("settle_time", 0.0))
     pl = hume_cfg["planner"]
-    o.transition, o.lifting, o.landing, o.dual_support = pl["transition"], pl["lifting"], pl["landing"], pl["dual_support"]
+    tm = o.timing
+    tm.transition, tm.lifting, tm.landing, tm.dual_support = pl["transition"], pl["lifting"], pl["landing"], pl["dual_support"]
+    tm.release_time = SUPPORT_TIME
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
@@ -70,35 +77,37 @@ def walking_options(info, hume_cfg, params):
     pp.min_time_to_switch = params.get("min_landing_time", pl.get("min_landing_time", 0.08))
     pp.goal_x, pp.goal_y = params["goal"]
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
-    o.planner = pp
-    o.planner_rate_lead = params.get("rate_lead", pl.get("rate_lead", 0.0))
-    o.estimator_settle_time = params.get("settle_time", hume_cfg.get("estimator", {}).get("settle_time", 0.0))
+    sp = o.planner
+    sp.params = pp
+    sp.rate_lead = params.get("rate_lead", pl.get("rate_lead", 0.0))
+    sp.pivot_at_footstep = bool(params.get("pivot_at_footstep", pl.get("pivot_at_footstep", True)))
+    sp.goal_speed = params["goal_speed"]
+    sp.goal_x_end = params["goal_x_end"]
+    sw_cfg = hume_cfg.get("swing", {})
+    sw = o.swing
+    sw.lift_height = params["lift_height"]
+    sw.clearance = params.get("swing_clearance", sw_cfg.get("clearance", 0.02))
+    sw.reach = params.get("swing_reach", sw_cfg.get("reach", 0.2))
+    sw.quintic = bool(params.get("swing_quintic", sw_cfg.get("quintic", False)))
+    tp = hume_cfg.get("terrain_perception", {})
+    to = o.terrain_options
+    to.com_spacing = params.get("com_spacing", tp.get("com_spacing", 0.1))
+    to.edge_height = params.get("edge_height", tp.get("edge_height", 0.025))
+    to.edge_keepout = params.get("edge_keepout", tp.get("edge_keepout", 0.03))
+    if height_map is not None:
+        o.terrain = height_map
     g = hume_cfg["gains"]
     dual = [g["dual_support"][k] for k in ("com_z", "yaw", "pitch", "roll")]
     single = [g["single_support"][k] for k in ("com_z", "pitch", "roll", "foot_x", "foot_y", "foot_z")]
     o.dual_gains = _core.TaskGains(*(np.array([d[k] for d in dual]) for k in ("kp", "ki", "kd")))
     o.single_gains = _core.TaskGains(*(np.array([d[k] for d in single]) for k in ("kp", "ki", "kd")))
     o.torque_limit_stance = np.array(params["torque_limit"], dtype=float)
-    o.release_time = SUPPORT_TIME
     o.foot_radius = info.metadata["foot_sphere_radius"]
-    o.lift_height = params["lift_height"]
-    if params.get("terrain"):
-        o.surface = 1
-        t = params["terrain"]
-        o.surface_rise = t["rise"]
-        o.surface_x0, o.surface_x1, o.surface_x2, o.surface_x3 = t["x"]
-        o.goal_speed = params["goal_speed"]
-        o.goal_x_end = params["goal_x_end"]
-        o.true_ground = bool(params.get("true_ground", False))
-        o.swing_quintic = bool(params.get("swing_quintic", False))
-        o.edge_lift = float(params.get("edge_lift", 0.0))
-        o.edge_keepout = float(params.get("edge_keepout", 0.0))
     return o
 
 
-DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": _CFG["balance"]["lift_height"], "terrain": None,
-            "goal_speed": 0.0, "torque_limit": _CFG["balance"]["torque_limit"],
-            "goal_x_end": 0.0}
+DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": _CFG["balance"]["lift_height"],
+            "goal_speed": 0.0, "torque_limit": _CFG["balance"]["torque_limit"], "goal_x_end": 0.0}
 
 
 def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, params=None, quiet=True):
@@ -122,7 +131,10 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
     ideal_torque = p.get("ideal_torque", preset == "ideal")
     sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=SUPPORT_TIME,
                                     truth_to_robot=p["state"] == "truth", ideal_torque=ideal_torque)
-    robot = _core.WalkingBehavior(walking_options(info, _hume_cfg(), p))
+    try:
+        robot = _core.WalkingBehavior(walking_options(info, _hume_cfg(), p, world_mod.perceived_height_map(cfg, seed)))
+    except ValueError as e:  # an impossible terrain option (the map itself was checked)
+        raise InputError(str(e)) from None
     sim.set_walking_robot(robot)
     run_with_progress(sim, duration, quiet, steps=lambda: robot.steps)
     log = sim.log()
@@ -192,20 +204,28 @@ def metrics_from_log(log, timing, fell, steps):
 
 
 TERRAIN = dict(_CFG["terrain"])
+TERRAIN_VARIANTS = ("stairs", "slope", "rough", "slippery")  # besides realistic and ideal (the platform)
 
 
-def terrain_params():
-    """World platform (a 7 cm step) and the CoM surface conforming to it (Fig. 5): three constant
-    pieces joined by half-cosine segments centred on the platform's edges."""
-    T = TERRAIN
-    x0, x1 = T["start"] - T["blend"], T["start"] + T["blend"]
-    x2, x3 = T["start"] + T["length"] - T["blend"], T["start"] + T["length"] + T["blend"]
-    world = {"type": "platform", "platform_height": T["rise"], "platform_start": T["start"],
-             "platform_length": T["length"]}
-    return {"terrain": {"rise": T["rise"], "x": [x0, x1, x2, x3]}, "world_terrain": world,
-            "goal_speed": T["goal_speed"], "goal_x_end": T["goal_end"],
-            "true_ground": T.get("true_ground", False), "swing_quintic": T.get("swing_quintic", False),
-            "edge_lift": T.get("edge_lift", 0.0), "edge_keepout": T.get("edge_keepout", 0.0)}
+def terrain_kind(variant: str | None) -> str:
+    return variant if variant in TERRAIN_VARIANTS else "platform"
+
+
+def terrain_world(kind: str = "platform") -> dict:
+    """The world's [terrain] for a terrain walk: the default geometry of `kind` (config/world.toml)."""
+    return dict(world_mod.default_world_config()["terrain"], type=kind)
+
+
+def terrain_params(kind: str = "platform") -> dict:
+    """A terrain walk (Fig. 5): the world's terrain of `kind`, and a goal that moves along x at
+    goal_speed until goal_past_end beyond the terrain's far end. The robot perceives the terrain
+    as a height map (landing heights, edges, swing clearance and the CoM surface from it)."""
+    from ..sim import terrain as terrain_mod
+
+    world_t = terrain_world(kind)
+    end = terrain_mod.crossing_end(world_t)
+    return {"world_terrain": {"type": kind}, "goal_speed": TERRAIN["goal_speed"],
+            "goal_x_end": end + TERRAIN["goal_past_end"], "swing_quintic": TERRAIN["swing_quintic"]}
 
 
 def parameters(mode: str = "balance") -> dict:
@@ -217,10 +237,16 @@ def parameters(mode: str = "balance") -> dict:
          "rate_lead": pl.get("rate_lead", 0.0), "settle_time": hc.get("estimator", {}).get("settle_time", 0.0),
          "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"]),
          "adapt_timing": pl.get("adapt_timing", False), "max_timing_delay": pl.get("max_timing_delay", 0.0),
-         "min_landing_time": pl.get("min_landing_time", 0.08)}
+         "min_landing_time": pl.get("min_landing_time", 0.08),
+         "pivot_at_footstep": pl.get("pivot_at_footstep", True)}
+    tp, sw = hc.get("terrain_perception", {}), hc.get("swing", {})
+    p.update(swing_clearance=sw.get("clearance", 0.02), swing_reach=sw.get("reach", 0.2),
+             swing_quintic=sw.get("quintic", False),
+             com_spacing=tp.get("com_spacing", 0.1), edge_height=tp.get("edge_height", 0.025),
+             edge_keepout=tp.get("edge_keepout", 0.03))
     if mode == "terrain":
         t = terrain_params()
-        p.update(goal_speed=t["goal_speed"], edge_lift=t["edge_lift"], edge_keepout=t["edge_keepout"])
+        p.update(goal_speed=t["goal_speed"], swing_quintic=t["swing_quintic"])
     return p
 
 
@@ -229,14 +255,15 @@ def world(variant: str | None = None, mode: str = "balance") -> dict:
     if (variant or "realistic") == "ideal":
         cfg = config_mod.merge(cfg, IDEAL_WORLD)
     if mode == "terrain":
-        cfg = config_mod.merge(cfg, {"terrain": terrain_params()["world_terrain"]})
+        cfg = config_mod.merge(cfg, {"terrain": terrain_params(terrain_kind(variant))["world_terrain"]})
     return cfg
 
 
 def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
     from ..sim.world import LAST_WORLD
 
-    preset = cfg.variant
+    variant = cfg.variant or "realistic"
+    preset = "ideal" if variant == "ideal" else "realistic"
     # default: the ideal world controls on the true state, the realistic one on its estimator
     state = cfg.state or ("truth" if preset == "ideal" else "estimator")
     params = {"state": state}
@@ -245,11 +272,11 @@ def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
             raise InputError("walk needs --goal X Y")
         params["goal"] = tuple(cfg.goal)
     if mode == "terrain":
-        params.update(terrain_params())
+        params.update(terrain_params(terrain_kind(variant)))
     if cfg.params:
         params.update(config_mod.merge(parameters(mode), cfg.params))
     log, timing, fell, steps = simulate(preset, cfg.seed, cfg.duration, cfg.pushes, cfg.world, params, quiet=quiet)
-    metrics = dict(experiment=mode, preset=preset, seed=cfg.seed, state_source=state,
+    metrics = dict(experiment=mode, preset=variant, seed=cfg.seed, state_source=state,
                    **metrics_from_log(log, timing, fell, steps))
     metrics["truth_used_by_robot"] = state == "truth"
     if mode == "walk":
@@ -257,7 +284,8 @@ def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
         metrics["goal"] = list(cfg.goal)
         metrics["final_distance_to_goal_m"] = float(np.hypot(com[0] - cfg.goal[0], com[1] - cfg.goal[1]))
     if mode == "terrain":
-        metrics.update(crossing(log))
+        metrics["terrain"] = LAST_WORLD["config"]["terrain"]["type"]
+        metrics.update(crossing(log, LAST_WORLD["config"]["terrain"]))
     metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
 
@@ -268,11 +296,19 @@ def figures(log, metrics, folder) -> None:
     stepping_figures(log, pathlib.Path(folder))
 
 
+def _terrain_duration(variant: str | None) -> float:
+    """Long enough for the moving goal to take the CoM past the terrain's far end, and 8 s more."""
+    t = terrain_params(terrain_kind(variant))
+    return float(max(25.0, math.ceil((t["goal_x_end"] - TERRAIN["goal_past_end"] + 0.1) / t["goal_speed"] + 8.0)))
+
+
 def _experiment(mode: str, summary: str, duration: float, **kw) -> Experiment:
     accepts = {"world", "pushes", "state", "params"} | ({"goal"} if mode == "walk" else set())
+    variants = PRESETS + (TERRAIN_VARIANTS if mode == "terrain" else ())
     return Experiment(name=mode, summary=summary, simulate=functools.partial(_simulate, mode=mode), figures=figures,
-                      default_duration=lambda v: duration, world=functools.partial(world, mode=mode),
-                      parameters=lambda v: parameters(mode), variants=PRESETS, accepts=frozenset(accepts), **kw)
+                      default_duration=_terrain_duration if mode == "terrain" else (lambda v: duration),
+                      world=functools.partial(world, mode=mode), parameters=lambda v: parameters(mode),
+                      variants=variants, accepts=frozenset(accepts), **kw)
 
 
 def plot(log, path):
@@ -301,16 +337,26 @@ def plot(log, path):
     plt.close(fig)
 
 
-def crossing(log) -> dict:
-    """crossed_platform: the CoM got 0.1 m beyond the platform's far edge with the robot standing
-    (torso above 0.5 m) at that moment; `fell` still reports a later fall."""
-    end = TERRAIN["start"] + TERRAIN["length"]
+def crossing(log, terrain: dict | None = None) -> dict:
+    """crossed: the CoM got 0.1 m beyond the terrain's far end (the platform's far edge, the
+    last stair, the top of the slope, the end of the rough or slippery patch) with the robot
+    standing (torso above 0.5 m) at that moment; `fell` still reports a later fall. `terrain`:
+    the world's [terrain] (default: the platform)."""
+    from ..sim import terrain as terrain_mod
+
+    end = terrain_mod.crossing_end(terrain if terrain is not None else terrain_world("platform"))
     t = log["time"][:, 0]
     beyond = np.nonzero(log["com_position"][:, 0] > end + 0.1)[0]
-    standing = log["base_position"][:, 2] > 0.5
+    standing = log["base_position"][:, 2] > 0.5 + (0.0 if terrain is None else _height_at_end(terrain, end))
     crossed = bool(len(beyond) and standing[beyond[0]])
-    return {"crossed_platform": crossed, "crossing_time_s": float(t[beyond[0]]) if crossed else None,
+    return {"crossed": crossed, "crossing_time_s": float(t[beyond[0]]) if crossed else None,
             "max_com_x_m": float(log["com_position"][:, 0].max())}
+
+
+def _height_at_end(terrain: dict, end: float) -> float:
+    from ..sim import terrain as terrain_mod
+
+    return float(terrain_mod.height(terrain, end + 0.1, 0.0))
 
 
 def largest_recovered_push(preset="ideal", direction=(1.0, 0.0, 0.0), duration=0.1, start=3.0, horizon=4.0,
@@ -330,5 +376,6 @@ def largest_recovered_push(preset="ideal", direction=(1.0, 0.0, 0.0), duration=0
 BALANCE = _experiment("balance", "unsupported balancing by continuous stepping on flat ground (Sec. VI-A)", 20.0)
 WALK = _experiment("walk", "walk to --goal X Y and keep balancing there", 20.0)
 TERRAIN_EXPERIMENT = _experiment(
-    "terrain", "step over the 7 cm platform following a moving goal (Fig. 5)", 25.0,
-    success=lambda m: bool(m.get("crossed_platform")) and not m.get("fell", False) and not m.get("safe_state", False))
+    "terrain", "walk over terrain following a moving goal: the 7 cm platform (Fig. 5; variants realistic, "
+    "ideal), stairs, slope, rough, slippery", 25.0,
+    success=lambda m: bool(m.get("crossed")) and not m.get("fell", False) and not m.get("safe_state", False))

@@ -8,6 +8,7 @@ import numpy as np
 from .. import _core, config as config_mod, conventions
 from ..errors import InputError
 from ..models import hume
+from . import terrain as terrain_mod
 from .world_model import build_world_xml
 
 
@@ -46,11 +47,7 @@ def validate_world_config(cfg: dict) -> None:
                 raise InputError(f"sensors.{name}.{k} must be >= 0, got {v}")
     if not 0 <= cfg["sensors"]["mocap"]["occlusion_probability"] <= 1:
         raise InputError("sensors.mocap.occlusion_probability must be in [0, 1]")
-    t = cfg["terrain"]
-    if t["type"] not in ("flat", "wedges", "platform"):
-        raise InputError(f"terrain.type '{t['type']}' is unknown (known: flat, wedges, platform)")
-    if not 0 < t["wedge_angle_deg"] < 80:
-        raise InputError("terrain.wedge_angle_deg must be in (0, 80)")
+    terrain_mod.validate(cfg["terrain"])
     if cfg["planarizer"]["linkage_mass"] < 0:
         raise InputError("planarizer.linkage_mass must be >= 0")
     me = cfg["model_error"]
@@ -211,16 +208,26 @@ def initial_mujoco_state(world_xml: str, info, q_pin: np.ndarray, planarizer: bo
     return qpos, np.zeros(m.nv)
 
 
-def world_xml_for(cfg: dict, info, q_pin: np.ndarray) -> str:
+def world_xml_for(cfg: dict, info, q_pin: np.ndarray, seed: int = 0) -> str:
     return build_world_xml(str(info.mjcf), list(info.metadata["actuated_joints"]), cfg,
-                           start_base_height=float(q_pin[2]))
+                           start_base_height=float(q_pin[2]), seed=seed)
+
+
+def perceived_height_map(cfg: dict, seed: int = 0):
+    """The terrain's height map as the robot's perception gives it (with [terrain] map_offset and
+    map_noise), for WalkingOptions.terrain."""
+    x0, y0, res, grid = terrain_mod.height_map(cfg["terrain"], seed, perceived=True)
+    try:
+        return _core.HeightMap(x0, y0, res, grid)
+    except ValueError as e:
+        raise InputError(str(e)) from None
 
 
 def make_simulation(cfg: dict, info, q0: np.ndarray, seed: int = 0, pushes=(), support_time: float = 0.0,
                     truth_to_robot: bool = False, ideal_torque: bool = False):
     """Validated world configuration + start pose -> a ready C++ Simulation (robot not set)."""
     validate_world_config(cfg)
-    xml = world_xml_for(cfg, info, q0)
+    xml = world_xml_for(cfg, info, q0, seed)
     sc = sim_config(cfg, info, seed, pushes=pushes, support_time=support_time)
     sc.truth_to_robot = truth_to_robot
     sc.ideal_torque = ideal_torque

@@ -13,8 +13,8 @@ import math
 import xml.etree.ElementTree as ET
 
 from ..errors import InputError
+from . import terrain as terrain_mod
 
-TERRAINS = ("flat", "wedges", "platform")
 
 
 def _f(x) -> str:
@@ -25,7 +25,8 @@ def _vec(v) -> str:
     return " ".join(_f(x) for x in v)
 
 
-def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_base_height: float = 1.0) -> str:
+def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_base_height: float = 1.0,
+                    seed: int = 0) -> str:
     root = ET.parse(robot_xml_path).getroot()
     physics, terrain, sea, planar = cfg["physics"], cfg["terrain"], cfg["sea"], cfg["planarizer"]
     option = root.find("option")
@@ -40,32 +41,8 @@ def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_bas
     bodies = {b.get("name"): b for b in root.iter("body")}
     parent_of = {c.get("name"): p for p in root.iter("body") for c in p.findall("body")}
 
-    # ---- terrain
-    floor = world.find("geom[@name='floor']")
-    mu = physics["friction"]
-    floor.set("friction", f"{_f(mu)} 0.005 0.0001")
-    kind = terrain["type"]
-    if kind not in TERRAINS:
-        raise InputError(f"terrain.type '{kind}' is unknown (known: {', '.join(TERRAINS)})")
-    if kind == "wedges":
-        angle = math.radians(terrain["wedge_angle_deg"])
-        gap = terrain["wedge_gap"]
-        half = 0.6
-        floor.set("pos", "0 0 -0.5")  # ground far below: the robot stands on the panels
-        for sign, name in ((1.0, "wedge_front"), (-1.0, "wedge_rear")):
-            # the front panel rises toward +x (normal leans back toward the robot), the rear mirrors it
-            cx = sign * (gap / 2 + half * math.cos(angle))
-            cz = half * math.sin(angle)
-            pitch = -sign * angle
-            ET.SubElement(world, "geom", name=name, type="box", size=f"{_f(half)} 0.5 0.01",
-                          pos=f"{_f(cx)} 0 {_f(cz - 0.01 / math.cos(angle))}",
-                          euler=f"0 {_f(pitch)} 0", friction=f"{_f(mu)} 0.005 0.0001",
-                          contype="1", conaffinity="1", rgba="0.6 0.5 0.4 1")
-    elif kind == "platform":
-        h, x0, length = terrain["platform_height"], terrain["platform_start"], terrain["platform_length"]
-        ET.SubElement(world, "geom", name="platform", type="box", size=f"{_f(length / 2)} 1.0 {_f(h / 2)}",
-                      pos=f"{_f(x0 + length / 2)} 0 {_f(h / 2)}", friction=f"{_f(mu)} 0.005 0.0001",
-                      contype="1", conaffinity="1", rgba="0.5 0.5 0.55 1")
+    # ---- terrain (sim/terrain.py: the same description gives the robot's height map)
+    terrain_mod.add_geoms(root, terrain, physics["friction"], seed)
 
     # ---- base: free joint, or the planarizer (x, z slides carrying the linkage mass; pitch; flexible roll)
     torso = bodies["torso"]

@@ -7,7 +7,9 @@
 // ending when the contact switch closes (early touchdown) or descending further until it does
 // (late touchdown); contact transitions through the WBOSC transition force (eqs. 1-2); the joint
 // torque controllers' gain schedule switched with the stance leg; the phase-space planner run
-// once when the lifting phase reaches 70 %.
+// once when the lifting phase reaches 70 %. The ground is what a perception system gives: a
+// height map (terrain/height_map.hpp), from which come the landing heights, the edges footsteps
+// keep off, the swing's clearance and the CoM height surface; no option names a terrain.
 #pragma once
 
 #include <Eigen/Core>
@@ -23,6 +25,7 @@
 #include "wbosc/model/robot_model.hpp"
 #include "wbosc/planning/phase_space_planner.hpp"
 #include "wbosc/robot_io.hpp"
+#include "wbosc/terrain/height_map.hpp"
 
 namespace wbosc {
 
@@ -30,45 +33,66 @@ struct TaskGains {
   Eigen::VectorXd kp, ki, kd;
 };
 
+// Table II's timings, and when the robot is released and plans (s unless said)
+struct WalkingTiming {
+  double transition = 0.024, lifting = 0.145, landing = 0.15, dual_support = 0.016;
+  double max_late = 0.1;              // the landing may overrun this long before the step is forced
+  double plan_fraction = 0.7;         // of the lifting phase: when the planner runs
+  double release_time = 0.3;          // the robot takes its first step after this time
+};
+
+// the swing foot's path: a rise at fixed x, y to an apex, then a polynomial to the landing point
+struct SwingOptions {
+  double lift_height = 0.06;          // m: apex above the lift-off ground, at least
+  double clearance = 0.02;            // m: and at least this above the highest ground within reach
+  // m: "within reach": ±reach along x, ±0.05 m along y of lift-off. About the swing's own travel:
+  // with 0.35 m (a whole step each way) the robot lifted 9 cm well before the platform and 12 cm
+  // on stairs (the tread after next), and the SEA swing leg saturates on such lifts (terrain
+  // campaign, 40 paired seeds: 27.5 % crossed at 0.35, 52.5 % at 0.2 and 0.25, 55 % at 0.15)
+  double reach = 0.2;
+  double touchdown_speed = 0.3;       // m/s downward at the end of the landing, and after it
+  // quintic references (zero acceleration at both ends of the rise and of the landing) instead
+  // of the cubic rise and cubic landing (acceleration steps at the phase switches)
+  bool quintic = false;
+};
+
+// the phase-space planner and what it is given
+struct StepPlanningOptions {
+  PlannerParams params;
+  // m: the planner's CoM velocity + ω_torso × (this · torso z axis); a correction found by tuning
+  // for the double support and SEA lag the pendulum does not model (0: off)
+  double rate_lead = 0.0;
+  double com_height = -1.0;           // m: CoM above the smoothed ground (< 0: as at release)
+  // the next pivot's height: the map's ground at the planned footstep (a second plan where it
+  // differs from the smoothed ground under the CoM by more than 5 mm); false: the smoothed ground
+  bool pivot_at_footstep = true;
+  double goal_speed = 0.0;            // m/s: the goal moves along x at this speed after release
+  double goal_x_end = 0.0;            // m: ... until it reaches this x (with goal_speed > 0)
+};
+
+// the state estimator (Appendix C)
+struct WalkingEstimatorOptions {
+  std::vector<Eigen::Vector3d> led_pattern;  // torso LEDs in the torso frame
+  double lambda = 1.0;
+  bool use_truth_state = false;
+  // s after touchdown during which the landed foot is not used as a rest point by the estimator
+  // (the foot is still settling: impact bounce and slip); the old stance foot carries the estimate
+  double settle_time = 0.0;
+};
+
 struct WalkingOptions {
   std::string urdf;
   Eigen::VectorXd armature;
-  std::vector<Eigen::Vector3d> led_pattern;
-  double estimator_lambda = 1.0;
-  bool use_truth_state = false;
-  // Table II timings (s)
-  double transition = 0.024, lifting = 0.145, landing = 0.15, dual_support = 0.016;
-  double lift_height = 0.06;          // swing foot rise above the highest ground within reach (m)
-  double touchdown_speed = 0.3;       // downward speed at the end of landing, and after it (m/s)
-  double max_late = 0.1;              // s the landing may overrun before the step is forced
-  double plan_fraction = 0.7;         // of the lifting phase
-  double planner_rate_lead = 0.0;     // m: planner CoM velocity + ω_torso × (this · torso z axis)
-  // s after touchdown during which the landed foot is not used as a rest point by the estimator
-  // (the foot is still settling: impact bounce and slip); the old stance foot carries the estimate
-  double estimator_settle_time = 0.0;
-  // planner
-  PlannerParams planner;
-  double com_height = -1.0;           // desired CoM height over flat ground (< 0: the height at release)
-  int surface = 0;                    // 0 flat, 1 piecewise (paper's platform surface)
-  double surface_rise = 0.07, surface_x0 = 0.5, surface_x1 = 0.8, surface_x2 = 1.3, surface_x3 = 1.6;
-  double goal_speed = 0.0;            // m/s: the goal moves along x at this speed (terrain walking)
-  // platform terrain (surface 1): the ground is a step of surface_rise between the centres of the
-  // CoM surface's blends (the platform's edges). true_ground: landing targets at that height, not
-  // at the blended CoM surface minus the CoM height. edge_keepout: planned footsteps are moved to
-  // at least this far (m) from an edge.
-  bool true_ground = false;
-  // swing references: quintic (zero acceleration at both ends of the rise and of the landing)
-  // instead of the cubic rise and cubic landing (acceleration steps at the phase switches)
-  bool swing_quintic = false;
-  // > 0: the swing apex is max(lift_height, highest ground within reach + edge_lift) above the
-  // lift-off ground, instead of lift_height above the highest ground
-  double edge_lift = 0.0;
-  double edge_keepout = 0.0;
-  double goal_x_end = 0.0;
+  WalkingTiming timing;
+  SwingOptions swing;
+  StepPlanningOptions planner;
+  WalkingEstimatorOptions estimator;
+  // the ground as perceived (an empty map: flat at 0), and what is derived from it
+  HeightMap terrain;
+  TerrainOptions terrain_options;
   // task gains (Table I): dual [com_z, yaw, pitch, roll], single [com_z, pitch, roll, foot x, y, z]
   TaskGains dual_gains, single_gains;
   Eigen::VectorXd torque_limit_stance;  // per joint (model order), applied in every phase
-  double release_time = 0.3;          // the robot takes its first step after this time
   double dt = 1.0 / 1500.0;
   double foot_radius = 0.01;          // contact sphere radius: foot point height above ground
   bool first_swing_left = false;
@@ -96,15 +120,12 @@ class WalkingBehavior : public RobotSoftware {
   void planStep(double time) noexcept;
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
-  double groundHeight(double x, double y) const noexcept;
-  double terrainHeight(double x, double y) const noexcept;  // the step itself (surface 1), else groundHeight
-  std::array<double, 2> platformEdges() const noexcept;     // x of the platform's edges (surface 1)
 
   WalkingOptions opt_;
   std::unique_ptr<RobotModel> model_;
   std::unique_ptr<StateSource> state_;
   std::unique_ptr<WboscController> dual_, single_left_, single_right_;  // single_left_: left foot is the stance
-  std::unique_ptr<HeightSurface> surface_;
+  std::unique_ptr<Terrain> terrain_;   // the perceived ground; its comSurface() is the CoM surface
   std::unique_ptr<PrismaticInvertedPendulum> pip_;
   std::unique_ptr<PhaseSpacePlanner> planner_;
   int lfoot_ = 0, rfoot_ = 1;

@@ -1,0 +1,206 @@
+"""Terrain from a height map: the world's geometry and the map it exports agree (MuJoCo ray casts
+against the map), what the robot derives from the map (sim/terrain.py, height_map.hpp), and a
+short walk onto each terrain."""
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from wbosc import _core
+from wbosc.errors import InputError
+from wbosc.experiments import balance
+from wbosc.models import hume
+from wbosc.sim import terrain, world
+
+KINDS = ("platform", "stairs", "slope", "rough", "slippery")
+
+
+def terrain_cfg(kind, **kw):
+    return dict(world.default_world_config()["terrain"], **{"type": kind, **kw})
+
+
+def world_model(t, seed=0, friction=1.0):
+    info = hume()
+    cfg = world.default_world_config()
+    cfg["terrain"] = t
+    cfg["physics"]["friction"] = friction
+    q0 = balance.start_pose(info)
+    xml = world.world_xml_for(cfg, info, q0, seed)
+    return mujoco.MjModel.from_xml_string(xml), info, q0, xml
+
+
+def ray_height(m, d, x, y):
+    """Height of the first static geom below (x, y) (the robot stands near x = 0, off the samples)."""
+    geomid = np.zeros(1, np.int32)
+    dist = mujoco.mj_ray(m, d, np.array([x, y, 2.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geomid)
+    return 2.0 - dist
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_height_map_matches_the_world_geometry(kind):
+    """At 300 random points beyond the robot's start, the map the robot gets (bilinear between
+    its grid points) and the analytic height give the height MuJoCo's own ray cast finds on the
+    world's geoms: to 1e-6 m on boxes away from their edges; on the height fields (slope, rough)
+    within what MuJoCo's triangles and the map's bilinear cells can differ."""
+    t = terrain_cfg(kind)
+    m, *_ = world_model(t, seed=5)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    x0, y0, res, grid = terrain.height_map(t, seed=5, perceived=False)
+    hm = _core.HeightMap(x0, y0, res, grid)
+    rng = np.random.default_rng(1)
+    xs, ys = rng.uniform(0.4, 3.5, 300), rng.uniform(-0.8, 0.8, 300)
+    edges = {"platform": [0.6, 1.2], "slippery": [0.6, 1.2],
+             "stairs": sorted({e for a, b, _ in terrain._stairs_levels(t) for e in (a, b)})}.get(kind, [])
+    errors_map, errors_fn, heights = [], [], []
+    for x, y in zip(xs, ys):
+        if any(abs(x - e) < 1.5 * res for e in edges):
+            continue
+        z = ray_height(m, d, x, y)
+        heights.append(z)
+        errors_map.append(hm.height(x, y) - z)
+        errors_fn.append(float(terrain.height(t, x, y, seed=5)) - z)
+    assert len(errors_map) > 250
+    # the rough field's cells are MuJoCo triangles, the map's bilinear: they differ inside a cell
+    tol = 1e-3 if kind == "rough" else 1e-6
+    assert np.abs(errors_fn).max() < tol, np.abs(errors_fn).max()
+    assert np.abs(errors_map).max() < tol, np.abs(errors_map).max()
+    assert np.ptp(heights) > {"platform": 0.06, "stairs": 0.14, "slope": 0.12, "rough": 0.02, "slippery": 0.004}[kind]
+
+
+def test_perceived_map_carries_the_configured_offset_and_noise():
+    t = terrain_cfg("platform", map_offset=0.01, map_noise=0.004)
+    _, _, _, truth = terrain.height_map(t, seed=3, perceived=False)
+    _, _, _, seen = terrain.height_map(t, seed=3)
+    err = seen - truth
+    assert abs(err.mean() - 0.01) < 2e-4 and abs(err.std() - 0.004) < 2e-4
+    # its own stream: the same seed gives the same map, another seed another one
+    assert np.array_equal(seen, terrain.height_map(t, seed=3)[3])
+    assert not np.array_equal(seen, terrain.height_map(t, seed=4)[3])
+
+
+def platform_terrain(**options):
+    t = terrain_cfg("platform")
+    x0, y0, res, grid = terrain.height_map(t, perceived=False)
+    o = _core.TerrainOptions()
+    for k, v in options.items():
+        setattr(o, k, v)
+    return _core.Terrain(_core.HeightMap(x0, y0, res, grid), o)
+
+
+def test_footsteps_are_moved_off_the_edges_and_nothing_else_moves():
+    tr = platform_terrain(edge_keepout=0.04)
+    for x in np.linspace(0.56, 0.64, 17):
+        fx, fy = tr.keep_off_edges(x, 0.1)
+        assert abs(fx - 0.6) >= 0.04 - 1e-9 and abs(fy - 0.1) < 0.011  # off the riser, not sideways
+        assert abs(fx - x) <= 0.06
+    for x in (0.0, 0.3, 0.9, 1.5):  # flat spots stay where they are
+        assert tr.keep_off_edges(x, -0.2) == pytest.approx((x, -0.2))
+    assert tr.near_edge(1.2, 0.0) and not tr.near_edge(0.9, 0.0)
+    assert tr.ground(0.9, 0.0) == pytest.approx(0.07) and tr.ground(1.3, 0.0) == pytest.approx(0.0)
+    assert tr.max_ground(0.2, 0.55, -0.05, 0.05) == 0.0 and tr.max_ground(0.2, 0.65, -0.05, 0.05) == pytest.approx(0.07)
+    # keep-out off: footsteps go anywhere
+    assert platform_terrain(edge_keepout=0.0).keep_off_edges(0.6, 0.0) == pytest.approx((0.6, 0.0))
+
+
+def test_com_surface_is_a_smooth_s_over_the_step_with_exact_derivatives():
+    tr = platform_terrain(com_spacing=0.1)
+    # level far from the edges, the full rise on top, monotone in between
+    assert tr.smooth_ground(0.0, 0.0) == pytest.approx(0.0, abs=1e-12)
+    assert tr.smooth_ground(0.9, 0.3) == pytest.approx(0.07, abs=1e-9)
+    xs = np.linspace(0.3, 0.9, 121)
+    hs = np.array([tr.smooth_ground(x, 0.0) for x in xs])
+    # half the rise at the riser (the map's riser is the bilinear ramp between 0.59 and 0.60 m)
+    assert np.all(np.diff(hs) >= -1e-12) and 0.032 < tr.smooth_ground(0.595, 0.0) < 0.038
+    # the blend spans about 3 spacings (0.45-0.75 m, like the paper's half-cosine segments)
+    assert hs[xs < 0.44].max() < 1e-3 and hs[xs > 0.76].min() > 0.07 - 1e-3
+    # analytic first and second derivatives against central differences
+    e = 1e-5
+    for x, y in ((0.52, 0.1), (0.61, -0.3), (1.17, 0.0)):
+        h, hx, hy, hxx, hxy, hyy = tr.smooth_ground_derivatives(x, y)
+        assert hx == pytest.approx((tr.smooth_ground(x + e, y) - tr.smooth_ground(x - e, y)) / (2 * e), abs=1e-6)
+        dx = [tr.smooth_ground_derivatives(x + s, y)[1] for s in (e, -e)]
+        assert hxx == pytest.approx((dx[0] - dx[1]) / (2 * e), abs=1e-4)
+        assert hy == pytest.approx(0.0, abs=1e-9) and hyy == pytest.approx(0.0, abs=1e-6)
+
+
+def test_an_empty_map_is_flat_ground_at_zero():
+    tr = _core.Terrain(_core.HeightMap(), _core.TerrainOptions())
+    assert tr.ground(3.0, -2.0) == 0.0 and tr.smooth_ground(1.0, 1.0) == 0.0
+    assert tr.keep_off_edges(0.5, 0.1) == pytest.approx((0.5, 0.1)) and not tr.near_edge(0.0, 0.0)
+
+
+@pytest.mark.parametrize("grid, res, message", [
+    (np.array([[0.0, np.nan], [0.0, 0.0]]), 0.01, "height 1 (row 0, column 1)"),
+    (np.zeros((2, 2)), 0.0, "resolution"),
+    (np.zeros((2, 2)), float("inf"), "resolution"),
+])
+def test_a_bad_height_map_is_refused_by_name(grid, res, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        _core.HeightMap(0.0, 0.0, res, grid)
+
+
+def test_bad_terrain_options_are_refused_by_name():
+    x0, y0, res, grid = terrain.height_map(terrain_cfg("flat"), perceived=False)
+    o = _core.TerrainOptions()
+    o.com_spacing = -0.1
+    with pytest.raises(ValueError, match="com_spacing"):
+        _core.Terrain(_core.HeightMap(x0, y0, res, grid), o)
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("type", "moon", "terrain.type 'moon' is unknown"),
+    ("stair_tread", -0.1, "terrain.stair_tread must be positive"),
+    ("stair_count", 2.5, "terrain.stair_count"),
+    ("slope_deg", 45.0, "terrain.slope_deg"),
+    ("map_extent", [1.0, 0.0, -1.0, 1.0], "terrain.map_extent"),
+    ("map_resolution", 1e-4, "grid points"),
+    ("rough_seed", -3, "terrain.rough_seed"),
+])
+def test_impossible_terrains_are_refused(key, value, message):
+    with pytest.raises(InputError, match=message):
+        terrain.validate(terrain_cfg("flat", **{key: value}))
+
+
+def test_terrain_friction_is_the_terrains_own():
+    """A contact takes the terrain's friction (MuJoCo takes the larger of the two geoms': with
+    the feet's 1.0 a lower floor friction used to do nothing), and the feet keep their own
+    contact stiffness."""
+    m, info, q0, xml = world_model(terrain_cfg("slippery", patch_start=-0.3), friction=0.7)
+    d = mujoco.MjData(m)
+    qpos, qvel = world.initial_mujoco_state(xml, info, q0, planarizer=False)
+    d.qpos[:] = qpos
+    d.qpos[2] -= 0.004  # the feet just into the patch
+    mujoco.mj_forward(m, d)
+    patch = m.geom("slippery_patch").id
+    on_patch = [d.contact[i].friction[0] for i in range(d.ncon) if patch in (d.contact[i].geom1, d.contact[i].geom2)]
+    assert on_patch and np.allclose(on_patch, 0.4)
+    m, info, q0, xml = world_model(terrain_cfg("flat"), friction=0.7)
+    d = mujoco.MjData(m)
+    qpos, _ = world.initial_mujoco_state(xml, info, q0, planarizer=False)
+    d.qpos[:] = qpos
+    d.qpos[2] -= 0.004
+    mujoco.mj_forward(m, d)
+    assert d.ncon >= 2 and np.allclose([d.contact[i].friction[0] for i in range(d.ncon)], 0.7)
+    foot = m.geom("lfoot_sphere").id  # solref mixed as before: the foot's 0.004 s with the floor's
+    assert m.geom_solref[foot][0] == pytest.approx(0.004) and m.geom_priority[foot] == m.geom_priority[0] == 0
+
+
+@pytest.mark.parametrize("kind, where", [("stairs", {"stair_start": 0.25}), ("slope", {"slope_start": 0.1}),
+                                         ("rough", {"rough_start": 0.2}), ("slippery", {"patch_start": 0.15})])
+def test_a_short_walk_onto_each_terrain(kind, where):
+    """Ideal world, the feature moved close to the start: the robot follows the goal onto it
+    within 6 s, standing, with its footsteps landing at the map's height there."""
+    params = balance.terrain_params(kind)
+    params["world_terrain"] = dict(params["world_terrain"], **where)
+    log, timing, fell, steps = balance.simulate("ideal", duration=6.0, params=params)
+    assert not fell and steps >= 12
+    t = dict(balance.terrain_world(kind), **where)
+    fx, fy, tz = log["robot_plan_foot_x"], log["robot_plan_foot_y"], log["robot_swing_target_z"]
+    planned = (fx != 0) & (log["robot_phase"] == 4)  # landing: the target is this plan's
+    r = hume().metadata["foot_sphere_radius"]
+    ground = terrain.height(t, fx[planned], fy[planned], seed=0)
+    assert np.allclose(tz[planned], ground + r, atol=2e-3)  # bilinear map against the true surface
+    assert (np.abs(ground) > {"stairs": 0.04, "slope": 0.01, "rough": 0.003, "slippery": 0.004}[kind]).any()
+    assert log["com_position"][-1, 0] > min(0.35, where[next(iter(where))] + 0.1)
