@@ -66,10 +66,10 @@ def test_terrain_climb_in_the_ideal_world():
 
 def test_terrain_crossing_in_the_realistic_world(tmp_path):
     """The realistic world (SEAs, latency, noise, estimator) steps up onto the platform and off it
-    on about half the seeds (52.5 % of 200 in the `terrain` campaign, docs/experiments.md). One
-    seed is a coin toss against any change of the noise stream, so this runs 24 seeds through the
-    campaign pool (14 s: crossings come at 10-13 s) and asks for at least 6 crossings: at a 52.5 %
-    rate it fails with P = 0.0016, a regression to 15 % passes with P = 0.14."""
+    on about two thirds of the seeds (68.5 % of 200 in the `terrain` campaign, docs/experiments.md).
+    One seed is a coin toss against any change of the noise stream, so this runs 24 seeds through
+    the campaign pool (14 s: crossings come at 10-13 s) and asks for at least 8 crossings: at a
+    68.5 % rate it fails with P = 1e-4 (at 60 %: 0.002), a regression to 20 % passes with P = 0.09."""
     spec = tmp_path / "terrain.toml"
     spec.write_text('[campaign]\nname = "terrain-test"\nexperiment = "terrain"\nvariant = "realistic"\n'
                     'runs = 24\nseed = 3\nduration = 14.0\n')
@@ -80,7 +80,7 @@ def test_terrain_crossing_in_the_realistic_world(tmp_path):
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     assert len(rows) == 24 and {row["seed"] for row in rows} == set(range(24))
     crossed = sum(row["status"] == "success" for row in rows)
-    assert crossed >= 6, [row["max_com_x_m"] for row in rows]
+    assert crossed >= 8, [row["max_com_x_m"] for row in rows]
 
 
 def test_realistic_world_balances():
