@@ -204,3 +204,15 @@ def test_a_short_walk_onto_each_terrain(kind, where):
     assert np.allclose(tz[planned], ground + r, atol=2e-3)  # bilinear map against the true surface
     assert (np.abs(ground) > {"stairs": 0.04, "slope": 0.01, "rough": 0.003, "slippery": 0.004}[kind]).any()
     assert log["com_position"][-1, 0] > min(0.35, where[next(iter(where))] + 0.1)
+
+
+def test_the_planner_on_a_flat_maps_com_surface_is_the_flat_planner():
+    """The B-spline CoM surface of a flat map is exactly the flat surface: the same plan."""
+    x0, y0, res, grid = terrain.height_map(terrain_cfg("flat"), perceived=False)
+    tr = _core.Terrain(_core.HeightMap(x0, y0, res, grid), _core.TerrainOptions())
+    tr.com_surface.offset = 0.9
+    p = _core.PlannerParams()
+    state, stance = _core.PipState(0.0, 0.3, 0.0, -0.2), np.array([-0.05, 0.14, 0.0])
+    plans = [_core.PhaseSpacePlanner(_core.PrismaticInvertedPendulum(s)).plan(state, stance, 0.15, -1, 0.0, p)
+             for s in (tr.com_surface, _core.FlatSurface(0.9))]
+    assert np.array_equal(plans[0].footstep, plans[1].footstep) and plans[0].converged

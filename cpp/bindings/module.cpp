@@ -22,6 +22,7 @@
 #include "wbosc/estimation/state_estimator.hpp"
 #include "wbosc/robot_io.hpp"
 #include "wbosc/planning/phase_space_planner.hpp"
+#include "wbosc/terrain/height_map.hpp"
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/complex.h>
 #include "wbosc/model/robot_model.hpp"
@@ -473,6 +474,9 @@ NB_MODULE(_core, mod) {
       .def(nb::init<double, double, double>(), "h0"_a, "slope_x"_a, "slope_y"_a);
   nb::class_<wbosc::PiecewiseSurface, wbosc::HeightSurface>(mod, "PiecewiseSurface")
       .def(nb::init<double, double, double, double, double, double>(), "h_low"_a, "rise"_a, "x0"_a, "x1"_a, "x2"_a, "x3"_a);
+  // the CoM surface of a Terrain (Terrain.com_surface): offset + the B-spline of the height map
+  nb::class_<wbosc::TerrainSurface, wbosc::HeightSurface>(mod, "TerrainSurface")
+      .def_prop_rw("offset", &wbosc::TerrainSurface::offset, &wbosc::TerrainSurface::setOffset);
 
   nb::class_<wbosc::PipState>(mod, "PipState")
       .def(nb::init<>())

@@ -340,6 +340,8 @@ void bindSim(nb::module_& mod) {
         return std::array<double, 6>{h - t.comSurface().offset(), hx, hy, hxx, hxy, hyy};
       }, "x"_a, "y"_a, "(h, h_x, h_y, h_xx, h_xy, h_yy) of the smoothed ground")
       .def("max_ground", &wbosc::Terrain::maxGround, "xa"_a, "xb"_a, "ya"_a, "yb"_a)
+      .def_prop_ro("com_surface", [](wbosc::Terrain& t) -> wbosc::TerrainSurface& { return t.comSurface(); },
+                   nb::rv_policy::reference_internal, "the CoM surface (a HeightSurface; set its offset)")
       .def("near_edge", &wbosc::Terrain::nearEdge, "x"_a, "y"_a)
       .def("keep_off_edges", [](const wbosc::Terrain& t, double x, double y) {
         const Eigen::Vector2d p = t.keepOffEdges(x, y);

@@ -131,13 +131,22 @@ def bench_estimator(samples: int) -> list[dict]:
 
 
 def bench_planner(samples: int) -> list[dict]:
-    """One plan (switch prediction + Newton + clamp) on flat ground and on the platform surface."""
+    """One plan (switch prediction + Newton + clamp) on flat ground, on the paper's platform
+    surface (half-cosine pieces) and on the CoM surface the walking behaviour derives from the
+    platform's height map (terrain/height_map.hpp: a bicubic B-spline)."""
+    from .sim import terrain as terrain_mod, world as world_mod
+
+    t = dict(world_mod.default_world_config()["terrain"], type="platform")
+    x0, y0, res, grid = terrain_mod.height_map(t, perceived=False)
+    terrain = _core.Terrain(_core.HeightMap(x0, y0, res, grid), _core.TerrainOptions())
+    terrain.com_surface.offset = 0.9
     p = _core.PlannerParams()
     out = []
     for name, surface, state, stance in (
             ("planner.plan.flat", _core.FlatSurface(0.9), _core.PipState(0.0, 0.3, 0.0, -0.2), [-0.05, 0.14, 0.0]),
             ("planner.plan.curved", _core.PiecewiseSurface(0.9, 0.07, 0.45, 0.75, 1.05, 1.35),
-             _core.PipState(0.6, 0.3, 0.0, -0.2), [0.55, 0.14, 0.0])):
+             _core.PipState(0.6, 0.3, 0.0, -0.2), [0.55, 0.14, 0.0]),
+            ("planner.plan.terrain", terrain.com_surface, _core.PipState(0.6, 0.3, 0.0, -0.2), [0.55, 0.14, 0.0])):
         planner = _core.PhaseSpacePlanner(_core.PrismaticInvertedPendulum(surface))
         out.append(_record(name, _core.bench_planner(planner, state, np.array(stance), 0.15, p, samples), "c++"))
     return out
