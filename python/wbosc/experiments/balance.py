@@ -51,6 +51,14 @@ def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397, shift=START_SHIFT):
                                  base_height=base_height)
 
 
+def swing_and_terrain_defaults(hume_cfg) -> dict:
+    """The swing's and the terrain perception's parameters from config/hume.toml [swing] and
+    [terrain_perception], by their --param names."""
+    sw, tp = hume_cfg["swing"], hume_cfg["terrain_perception"]
+    return {"swing_clearance": sw["clearance"], "swing_reach": sw["reach"], "swing_quintic": sw["quintic"],
+            "com_spacing": tp["com_spacing"], "edge_height": tp["edge_height"], "edge_keepout": tp["edge_keepout"]}
+
+
 def walking_options(info, hume_cfg, params, height_map=None):
     """The robot software's options, grouped as WalkingOptions is (timing, swing, planner,
     estimator, terrain), from config/hume.toml and the run's parameters."""
@@ -83,17 +91,12 @@ def walking_options(info, hume_cfg, params, height_map=None):
     sp.pivot_at_footstep = bool(params.get("pivot_at_footstep", pl.get("pivot_at_footstep", True)))
     sp.goal_speed = params["goal_speed"]
     sp.goal_x_end = params["goal_x_end"]
-    sw_cfg = hume_cfg.get("swing", {})
+    sg = dict(swing_and_terrain_defaults(hume_cfg), **params)
     sw = o.swing
     sw.lift_height = params["lift_height"]
-    sw.clearance = params.get("swing_clearance", sw_cfg.get("clearance", 0.02))
-    sw.reach = params.get("swing_reach", sw_cfg.get("reach", 0.2))
-    sw.quintic = bool(params.get("swing_quintic", sw_cfg.get("quintic", False)))
-    tp = hume_cfg.get("terrain_perception", {})
+    sw.clearance, sw.reach, sw.quintic = sg["swing_clearance"], sg["swing_reach"], bool(sg["swing_quintic"])
     to = o.terrain_options
-    to.com_spacing = params.get("com_spacing", tp.get("com_spacing", 0.1))
-    to.edge_height = params.get("edge_height", tp.get("edge_height", 0.025))
-    to.edge_keepout = params.get("edge_keepout", tp.get("edge_keepout", 0.03))
+    to.com_spacing, to.edge_height, to.edge_keepout = sg["com_spacing"], sg["edge_height"], sg["edge_keepout"]
     if height_map is not None:
         o.terrain = height_map
     g = hume_cfg["gains"]
@@ -239,11 +242,7 @@ def parameters(mode: str = "balance") -> dict:
          "adapt_timing": pl.get("adapt_timing", False), "max_timing_delay": pl.get("max_timing_delay", 0.0),
          "min_landing_time": pl.get("min_landing_time", 0.08),
          "pivot_at_footstep": pl.get("pivot_at_footstep", True)}
-    tp, sw = hc.get("terrain_perception", {}), hc.get("swing", {})
-    p.update(swing_clearance=sw.get("clearance", 0.02), swing_reach=sw.get("reach", 0.2),
-             swing_quintic=sw.get("quintic", False),
-             com_spacing=tp.get("com_spacing", 0.1), edge_height=tp.get("edge_height", 0.025),
-             edge_keepout=tp.get("edge_keepout", 0.03))
+    p.update(swing_and_terrain_defaults(hc))
     if mode == "terrain":
         t = terrain_params()
         p.update(goal_speed=t["goal_speed"], swing_quintic=t["swing_quintic"])
@@ -344,19 +343,14 @@ def crossing(log, terrain: dict | None = None) -> dict:
     the world's [terrain] (default: the platform)."""
     from ..sim import terrain as terrain_mod
 
-    end = terrain_mod.crossing_end(terrain if terrain is not None else terrain_world("platform"))
+    terrain = terrain if terrain is not None else terrain_world("platform")
+    end = terrain_mod.crossing_end(terrain)
     t = log["time"][:, 0]
     beyond = np.nonzero(log["com_position"][:, 0] > end + 0.1)[0]
-    standing = log["base_position"][:, 2] > 0.5 + (0.0 if terrain is None else _height_at_end(terrain, end))
+    standing = log["base_position"][:, 2] > 0.5 + float(terrain_mod.height(terrain, end + 0.1, 0.0))
     crossed = bool(len(beyond) and standing[beyond[0]])
     return {"crossed": crossed, "crossing_time_s": float(t[beyond[0]]) if crossed else None,
             "max_com_x_m": float(log["com_position"][:, 0].max())}
-
-
-def _height_at_end(terrain: dict, end: float) -> float:
-    from ..sim import terrain as terrain_mod
-
-    return float(terrain_mod.height(terrain, end + 0.1, 0.0))
 
 
 def largest_recovered_push(preset="ideal", direction=(1.0, 0.0, 0.0), duration=0.1, start=3.0, horizon=4.0,

@@ -22,6 +22,7 @@ and per-point Gaussian noise of ``map_noise`` (a perception error; seeded by the
 """
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 
@@ -105,21 +106,30 @@ def crossing_end(t: dict) -> float | None:
 
 
 def _rough_grid(t: dict, seed: int):
-    """(x0, y0, grid) of the rough height field at HFIELD_RESOLUTION over the map extent."""
-    ext, res = t["map_extent"], HFIELD_RESOLUTION
+    """(x0, y0, grid) of the rough height field at HFIELD_RESOLUTION over the map extent (drawn
+    once per ground: the world's geoms and the robot's map both ask for it)."""
+    keys = ("map_extent", "rough_correlation", "rough_amplitude", "rough_start", "rough_length")
+    return _rough_grid_of(tuple(t["map_extent"]), *(t[k] for k in keys[1:]),
+                          t["rough_seed"] if t["rough_seed"] >= 0 else seed)
+
+
+@functools.lru_cache(maxsize=4)
+def _rough_grid_of(ext, correlation, amplitude, start, length, seed):
+    res = HFIELD_RESOLUTION
     xs = np.arange(ext[0], ext[1] + 0.5 * res, res)
     ys = np.arange(ext[2], ext[3] + 0.5 * res, res)
-    rng = np.random.default_rng([t["rough_seed"] if t["rough_seed"] >= 0 else seed, 0x2060])
+    rng = np.random.default_rng([seed, 0x2060])
     white = rng.standard_normal((len(ys), len(xs)))
     # smooth noise: a Gaussian filter of the correlation length, separable, by FFT (periodic, then cropped)
-    sigma = t["rough_correlation"] / res
+    sigma = correlation / res
     fy = np.fft.fftfreq(len(ys))[:, None]
     fx = np.fft.fftfreq(len(xs))[None, :]
     smooth = np.real(np.fft.ifft2(np.fft.fft2(white) * np.exp(-2 * (math.pi * sigma) ** 2 * (fx ** 2 + fy ** 2))))
-    smooth *= t["rough_amplitude"] / max(np.abs(smooth).max(), 1e-12)
-    a, b = t["rough_start"], t["rough_start"] + t["rough_length"]
-    fade = np.clip(np.minimum(xs - a, b - xs) / 0.1, 0.0, 1.0)
-    return xs[0], ys[0], smooth * fade[None, :]
+    smooth *= amplitude / max(np.abs(smooth).max(), 1e-12)
+    fade = np.clip(np.minimum(xs - start, start + length - xs) / 0.1, 0.0, 1.0)
+    grid = smooth * fade[None, :]
+    grid.setflags(write=False)  # shared by the cache
+    return xs[0], ys[0], grid
 
 
 def height(t: dict, x, y, seed: int = 0):
