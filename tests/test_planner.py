@@ -166,6 +166,40 @@ def test_closed_loop_step_to_step_map_matches_prediction():
     assert np.allclose(measured, predicted, atol=1e-3)
 
 
+def test_step_to_step_map_with_the_double_support_coast_matches_the_planner():
+    """The stability tool's map with the coast (dual_time) against the planner itself: step after
+    step, the planner picks the footstep at the switch, the CoM coasts t_c, then swings on the new
+    foot for T − t_c; the fitted A' has the predicted eigenvalues, and t_c = 0 gives eqs. 20-26."""
+    h, T = 0.91, 0.359
+    pip = c.PrismaticInvertedPendulum(c.FlatSurface(h), 1e-3)
+    planner = c.PhaseSpacePlanner(pip)
+    for tp, k, tc in ((0.26, 0.2, 0.064), (0.28, 0.15, 0.064), (0.22, 0.2, 0.0)):
+        p = c.PlannerParams()
+        p.t_prime_x = p.t_prime_y = tp
+        p.kappa_x = p.kappa_y = k
+        p.dual_time = tc
+        p.max_goal_bias = p.max_step_x = p.max_step_y = p.max_foot_separation = 10.0
+        p.min_step_y = p.min_foot_separation = -10.0
+        X = np.array([0.02, 0.05])
+        hist = [X.copy()]
+        for _ in range(8):
+            r = planner.plan(c.PipState(X[0], X[1], 0.0, 0.0), np.array([X[0] - 0.05, 0.0, 0.0]), 0.0, -1, 0.0, p)
+            s = c.PipState(X[0] + X[1] * tc, X[1], 0.0, 0.0)
+            s = pip.integrate(s, np.array([r.footstep[0], 0.0, 0.0]), T - tc)
+            X = np.array([s.x, s.dx])
+            hist.append(X.copy())
+        H = np.array(hist)
+        A = np.linalg.lstsq(H[:-1], H[1:], rcond=None)[0].T
+        A_tool, lam = c.step_to_step(h, T, tp, k, dual_time=tc)
+        assert A == pytest.approx(np.asarray(A_tool), abs=2e-3)
+        assert np.sort_complex(np.linalg.eigvals(A)) == pytest.approx(np.sort_complex(np.asarray(lam)), abs=2e-3)
+    # the coast moves the eigenvalues: at Table II's t′ region the second one nears the unit circle
+    assert np.abs(planning.eigenvalues(h, T, 0.22, 0.2, 0.064)).max() > 0.84
+    assert np.abs(planning.eigenvalues(h, T, 0.22, 0.2)).max() == pytest.approx(0.80, abs=0.01)
+    with pytest.raises(InputError, match="--dual-time"):
+        planning.eigenvalues(h, T, 0.05, 0.2, 0.064)
+
+
 def test_cli_plan(tmp_path):
     import subprocess
     import sys

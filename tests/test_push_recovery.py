@@ -53,3 +53,45 @@ def test_pushes_below_3_3_newton_seconds_are_recovered(tmp_path):
     failed = [(round(row["impulse"], 2), round(row["direction"]), round(row["push_start"], 3))
               for row in rows if row["status"] != "success"]
     assert recovered >= 28, failed
+
+
+def _plans(log):
+    """(time, footstep x, y, swing_left) of every plan, in order."""
+    import numpy as np
+
+    pt = log["robot_plan_time"]
+    idx = np.nonzero(np.diff(pt) != 0)[0] + 1
+    return [(pt[i], log["robot_plan_foot_x"][i], log["robot_plan_foot_y"][i], log["robot_swing_left"][i]) for i in idx]
+
+
+# the modelled alternative to the rate lead (docs/experiments.md, "Double support in the plan"):
+# the coast through double support, the torque delivered as commanded
+COAST = {"dual_time": 0.064, "rate_lead": 0.0, "t_prime": [0.28, 0.22]}
+DELIVERED = {"torque_control": {"feedforward": 1.0}}
+
+
+def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
+    """Re-planning in the landing (`replan_velocity_error` 0.1 m/s), on the stepping whose planner
+    models the double support: an undisturbed run is planned exactly as with re-planning off (the
+    CoM velocity stays within the plan's own prediction), and a sideways push that begins just
+    after a step was planned moves that step's footstep the way the push goes before the foot
+    lands; with re-planning off the foot lands where it was planned."""
+    import numpy as np
+
+    from wbosc.experiments import balance
+
+    on, off = dict(COAST, replan_velocity_error=0.1), dict(COAST, replan_velocity_error=0.0)
+    quiet, *_ = balance.simulate("realistic", seed=0, duration=3.0, world=DELIVERED, params=on)
+    still, *_ = balance.simulate("realistic", seed=0, duration=3.0, world=DELIVERED, params=off)
+    assert np.array_equal(quiet["com_position"], still["com_position"])
+    plans = _plans(quiet)
+    assert len(plans) == len(_plans(still))
+    # the first plan after 2 s with the left foot swinging: push left (+y) 5 ms after it
+    t_plan, _, y_plan, _ = next(p for p in plans if p[0] > 2.0 and p[3] > 0.5)
+    push = [{"start": t_plan + 0.005, "duration": 0.1, "force": [0.0, 30.0, 0.0]}]
+    pushed, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, world=DELIVERED, params=on)
+    again = [p for p in _plans(pushed) if t_plan < p[0] < t_plan + 0.15]
+    assert again, "no re-plan after the push"
+    assert again[-1][2] > y_plan + 0.02  # the left foot lands at least 2 cm further left
+    pushed_off, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, world=DELIVERED, params=off)
+    assert not [p for p in _plans(pushed_off) if t_plan < p[0] < t_plan + 0.15]

@@ -529,12 +529,13 @@ NB_MODULE(_core, mod) {
            "z_next"_a, "params"_a);
   mod.def(
       "step_to_step",
-      [](double h, double T, double tp, double kappa, double g) {
-        const auto r = wbosc::stepToStepMatrix(h, T, tp, kappa, g);
+      [](double h, double T, double tp, double kappa, double g, double dual_time) {
+        const auto r = wbosc::stepToStepMatrix(h, T, tp, kappa, g, dual_time);
         return std::make_pair(Eigen::Matrix2d(r.A_prime), Eigen::Vector2cd(r.eigenvalues));
       },
-      "height"_a, "period"_a, "t_prime"_a, "kappa"_a, "gravity"_a = 9.81,
-      "Step-to-step matrix A' and its eigenvalues (eqs. 20-26, sign of κ as in docs/equations.md).");
+      "height"_a, "period"_a, "t_prime"_a, "kappa"_a, "gravity"_a = 9.81, "dual_time"_a = 0.0,
+      "Step-to-step matrix A' and its eigenvalues (eqs. 20-26, sign of κ as in docs/equations.md; "
+      "dual_time: the planner's double-support coast).");
   mod.def(
       "bench_planner",
       [](const wbosc::PhaseSpacePlanner& planner, const wbosc::PipState& s, const Eigen::Vector3d& stance, double tsw,

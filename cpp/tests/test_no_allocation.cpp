@@ -229,6 +229,8 @@ int main() {
   wk.single_gains = {Eigen::VectorXd::Constant(6, 200.0), Eigen::VectorXd::Zero(6), Eigen::VectorXd::Constant(6, 20.0)};
   wk.torque_limit_stance = Eigen::VectorXd::Constant(6, 150.0);
   wk.timing.release_time = 0.1;
+  wk.timing.replan_velocity_error = 1e-9; // re-plans in every landing check (a push)
+  wk.planner.params.dual_time = 0.064;    // and the planner's double-support coast
   wbosc::WalkingBehavior walker(wk);
   wbosc::RobotCommand walk_cmd;
   walk_cmd.torque = Eigen::VectorXd::Zero(6);

@@ -174,17 +174,18 @@ def _cmd_bench(args) -> int:
 def _cmd_plan(args) -> int:
     from . import planning
 
-    lam = planning.eigenvalues(args.height, args.period, args.t_prime, args.kappa)
-    print(f"step-to-step eigenvalues (h={args.height} m, T={args.period} s, t'={args.t_prime} s, kappa={args.kappa}):")
+    lam = planning.eigenvalues(args.height, args.period, args.t_prime, args.kappa, args.dual_time)
+    print(f"step-to-step eigenvalues (h={args.height} m, T={args.period} s, t'={args.t_prime} s, kappa={args.kappa}, "
+          f"dual time {args.dual_time} s):")
     for v in lam:
         print(f"  {v.real:+.4f}{v.imag:+.4f}j   |lambda| = {abs(v):.4f}")
     print("stable" if np.max(np.abs(lam)) < 1 else "UNSTABLE (|lambda| >= 1)")
     if args.target is not None:
-        tp, k, lam2 = planning.propose(args.height, args.period, args.target)
+        tp, k, lam2 = planning.propose(args.height, args.period, args.target, args.dual_time)
         print(f"proposal for |lambda| near {args.target}: t'={tp:.4f} s, kappa={k:.4f}, |lambda| = "
               + ", ".join(f"{abs(v):.3f}" for v in lam2))
     if args.plot:
-        planning.plot_steps(args.height, args.period, args.t_prime, args.kappa, args.plot)
+        planning.plot_steps(args.height, args.period, args.t_prime, args.kappa, args.plot, dual_time=args.dual_time)
         print(f"phase portrait of predicted steps: {args.plot}")
     return 0
 
@@ -225,6 +226,8 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--period", type=float, default=0.354, help="step period T (s)")
     pp.add_argument("--t-prime", type=float, default=0.185, help="time to velocity reversal t' (s)")
     pp.add_argument("--kappa", type=float, default=0.4, help="goal bias kappa")
+    pp.add_argument("--dual-time", type=float, default=0.0,
+                    help="double support after each switch in which the CoM coasts (s; the planner's dual_time)")
     pp.add_argument("--target", type=float, default=None, help="also propose t' and kappa for this |lambda|")
     pp.add_argument("--plot", default=None, metavar="PNG", help="plot the phase portrait of a few predicted steps")
     pp.set_defaults(func=_cmd_plan)

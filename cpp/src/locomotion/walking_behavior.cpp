@@ -31,28 +31,32 @@ void setGains(Task& t, const TaskGains& g, int first) {
   t.integral_limit.setConstant(0.05);
 }
 
-// Third-order polynomial with p(0) = p0, p'(0) = 0, p(T) = p1, p'(T) = v1; held (moving at v1)
-// outside [0, T]. Returns position, velocity and acceleration.
-double cubic(double p0, double p1, double v1, double T, double t, double& vel, double& acc) {
-  if (t <= 0.0) { vel = 0.0; acc = 0.0; return p0; }
+// Third-order polynomial with p(0) = p0, p'(0) = v0, p(T) = p1, p'(T) = v1; held (moving at v1)
+// after T. Returns position, velocity and acceleration.
+double cubic(double p0, double v0, double p1, double v1, double T, double t, double& vel, double& acc) {
+  if (t <= 0.0) { vel = v0; acc = 0.0; return p0; }
   if (t >= T) { vel = v1; acc = 0.0; return p1 + v1 * (t - T); }
-  const double c = (3.0 * (p1 - p0) - v1 * T) / (T * T);
-  const double d = (-2.0 * (p1 - p0) + v1 * T) / (T * T * T);
-  vel = 2 * c * t + 3 * d * t * t;
+  const double D = p1 - p0;
+  const double c = (3.0 * D - (2.0 * v0 + v1) * T) / (T * T);
+  const double d = (-2.0 * D + (v0 + v1) * T) / (T * T * T);
+  vel = v0 + 2 * c * t + 3 * d * t * t;
   acc = 2 * c + 6 * d * t;
-  return p0 + c * t * t + d * t * t * t;
+  return p0 + v0 * t + c * t * t + d * t * t * t;
 }
 
-// Fifth-order polynomial with p(0) = p0, p'(0) = p''(0) = 0, p(T) = p1, p'(T) = v1, p''(T) = 0:
-// the commanded acceleration, and so the joint torque reference, has no step at either end.
-double quintic(double p0, double p1, double v1, double T, double t, double& vel, double& acc) {
-  if (t <= 0.0) { vel = 0.0; acc = 0.0; return p0; }
+// Fifth-order polynomial with p(0) = p0, p'(0) = v0, p''(0) = a0, p(T) = p1, p'(T) = v1,
+// p''(T) = 0: the commanded acceleration, and so the joint torque reference, has no step at
+// either end (nor at a re-plan, which starts a new one from the old one's state).
+double quintic(double p0, double v0, double a0, double p1, double v1, double T, double t, double& vel, double& acc) {
+  if (t <= 0.0) { vel = v0; acc = a0; return p0; }
   if (t >= T) { vel = v1; acc = 0.0; return p1 + v1 * (t - T); }
-  const double D = p1 - p0, V = v1 * T, s = t / T;
-  const double b3 = 10 * D - 4 * V, b4 = -15 * D + 7 * V, b5 = 6 * D - 3 * V;
-  vel = (3 * b3 * s * s + 4 * b4 * s * s * s + 5 * b5 * s * s * s * s) / T;
-  acc = (6 * b3 * s + 12 * b4 * s * s + 20 * b5 * s * s * s) / (T * T);
-  return p0 + b3 * s * s * s + b4 * s * s * s * s + b5 * s * s * s * s * s;
+  const double V0 = v0 * T, A0 = 0.5 * a0 * T * T, s = t / T;
+  // the remaining position, velocity and acceleration conditions at s = 1, solved for b3..b5
+  const double P = p1 - p0 - V0 - A0, Q = v1 * T - V0 - 2 * A0, R = -2 * A0;
+  const double b3 = 10 * P - 4 * Q + 0.5 * R, b4 = -15 * P + 7 * Q - R, b5 = 6 * P - 3 * Q + 0.5 * R;
+  vel = (V0 + 2 * A0 * s + 3 * b3 * s * s + 4 * b4 * s * s * s + 5 * b5 * s * s * s * s) / T;
+  acc = (2 * A0 + 6 * b3 * s + 12 * b4 * s * s + 20 * b5 * s * s * s) / (T * T);
+  return p0 + V0 * s + A0 * s * s + b3 * s * s * s + b4 * s * s * s * s + b5 * s * s * s * s * s;
 }
 
 }  // namespace
@@ -140,6 +144,9 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
     case WalkPhase::kLanding: {
       WboscController& c = swing_left_ ? *single_right_ : *single_left_;
       landing_start_ = c.task(2).desired_position;
+      segment_start_ = 0.0;
+      segment_velocity_.setZero();
+      segment_acceleration_.setZero();
       if (!planned_) planStep(time);
       break;
     }
@@ -164,23 +171,36 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
   }
 }
 
+bool WalkingBehavior::disturbed(double time) noexcept {
+  // the plan's own prediction of the CoM now: the pendulum on the stance foot from the state the
+  // plan started from (bounded work: at most the landing's length in 4 ms RK4 steps)
+  last_check_ = time;
+  const PipState predicted = pip_->integrate(plan_state_, plan_pivot_[0], plan_pivot_[1], plan_pivot_[2], time - last_plan_);
+  const Eigen::Vector3d v = plannerVelocity();  // the velocity the plan started from, as then
+  return std::hypot(v[0] - predicted.dx, v[1] - predicted.dy) > opt_.timing.replan_velocity_error;
+}
+
+Eigen::Vector3d WalkingBehavior::plannerVelocity() const noexcept {
+  // The planner's CoM velocity leads the measured one by the torso's rotation rate: the velocity
+  // of a point `planner.rate_lead` above the CoM along the torso axis (0: the CoM's own). With
+  // series elastic actuators and PI torque loops the torso rolls and pitches while the stance
+  // torques lag, and the point-mass pendulum then under-predicts the divergence; the rate term
+  // steps further out in the direction the torso falls (docs/experiments.md). The modelled
+  // alternative is the coast through double support (params.dual_time) with the torque delivered.
+  const Eigen::Matrix3d Rb = model_->baseRotation();
+  const Eigen::Vector3d omega = Rb * model_->v().segment<3>(3);
+  return model_->comVelocity() + omega.cross(Rb * Eigen::Vector3d(0.0, 0.0, opt_.planner.rate_lead));
+}
+
 void WalkingBehavior::planStep(double time) noexcept {
   // time to the nominal switch (touchdown): the rest of the lifting phase plus the landing (when
   // the plan is only made on entering the landing, the landing alone)
   const double t_plan = time - phase_start_;
   const WalkingTiming& T = opt_.timing;
   const double time_to_switch =
-      phase_ == WalkPhase::kLanding ? T.landing : std::max(0.0, T.lifting - t_plan) + T.landing;
+      phase_ == WalkPhase::kLanding ? std::max(0.0, T.landing - t_plan) : std::max(0.0, T.lifting - t_plan) + T.landing;
   const Eigen::Vector3d com = model_->comPosition();
-  // The planner's CoM velocity leads the measured one by the torso's rotation rate: the velocity
-  // of a point `planner.rate_lead` above the CoM along the torso axis. With series elastic
-  // actuators the torso rolls and pitches while the stance torques lag, and the point-mass
-  // pendulum then under-predicts the divergence; the rate term steps further out in the
-  // direction the torso falls (docs/experiments.md).
-  const Eigen::Matrix3d Rb = model_->baseRotation();
-  const Eigen::Vector3d omega = Rb * model_->v().segment<3>(3);
-  const Eigen::Vector3d vcom =
-      model_->comVelocity() + omega.cross(Rb * Eigen::Vector3d(0.0, 0.0, opt_.planner.rate_lead));
+  const Eigen::Vector3d vcom = plannerVelocity();
   const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
   PlannerParams p = opt_.planner.params;
   // adaptive step timing (off by default): the switch may come no sooner than the rest of the
@@ -213,6 +233,9 @@ void WalkingBehavior::planStep(double time) noexcept {
   const double gx = plan_.footstep[0], gy = plan_.footstep[1];
   landing_target_ = Eigen::Vector3d(gx, gy, terrain_->ground(gx, gy) + opt_.foot_radius);
   planned_ = true;
+  last_plan_ = last_check_ = time;
+  plan_state_ = now;
+  plan_pivot_ = pivot;
   telemetry_.segment<2>(9) = plan_.footstep;
   telemetry_[11] = plan_.switch_state.x;
   telemetry_[12] = plan_.switch_state.dx;
@@ -239,7 +262,7 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
     const double H = std::max(opt_.swing.lift_height, lift_clearance_ + opt_.swing.clearance);
     if (opt_.swing.quintic) {
       double v, a;
-      swing.desired_position[2] = quintic(lift_start_[2], lift_start_[2] + H, 0.0, T, t, v, a);
+      swing.desired_position[2] = quintic(lift_start_[2], 0.0, 0.0, lift_start_[2] + H, 0.0, T, t, v, a);
       swing.desired_velocity[2] = v;
       swing.desired_acceleration[2] = a;
     } else {
@@ -250,12 +273,14 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
     // a third-order (with swing.quintic: fifth-order) polynomial to the landing point, arriving
     // with a small downward speed; after
     // the nominal time the foot keeps descending until the switch closes (late touchdown)
-    const double T = std::max(landing_end_, 0.05);
+    // (from the re-plan's start with the reference's state there)
+    const double T = std::max(landing_end_ - segment_start_, 0.05), ts = t - segment_start_;
     for (int k = 0; k < 3; ++k) {
       double v, a;
       const double v1 = k == 2 ? -opt_.swing.touchdown_speed : 0.0;
-      swing.desired_position[k] = opt_.swing.quintic ? quintic(landing_start_[k], landing_target_[k], v1, T, t, v, a)
-                                                     : cubic(landing_start_[k], landing_target_[k], v1, T, t, v, a);
+      const double p0 = landing_start_[k], v0 = segment_velocity_[k], a0 = segment_acceleration_[k];
+      swing.desired_position[k] = opt_.swing.quintic ? quintic(p0, v0, a0, landing_target_[k], v1, T, ts, v, a)
+                                                     : cubic(p0, v0, landing_target_[k], v1, T, ts, v, a);
       swing.desired_velocity[k] = v;
       swing.desired_acceleration[k] = a;
     }
@@ -335,7 +360,21 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
       if (t >= opt_.timing.lifting) enter(WalkPhase::kLanding, time);
       break;
     case WalkPhase::kLanding:
-      if ((swing_contact && t >= 0.3 * landing_end_) || t >= landing_end_ + opt_.timing.max_late) enter(WalkPhase::kLandTransition, time);
+      if ((swing_contact && t >= 0.3 * landing_end_) || t >= landing_end_ + opt_.timing.max_late) {
+        enter(WalkPhase::kLandTransition, time);
+      } else if (opt_.timing.replan_velocity_error > 0.0 && !swing_contact &&
+                 time - last_check_ >= opt_.timing.replan_period && t <= opt_.timing.landing - opt_.timing.replan_until &&
+                 disturbed(time)) {
+        // re-plan from this state; the landing polynomial continues from the reference's
+        // position, velocity and acceleration now
+        WboscController& sc = swing_left_ ? *single_right_ : *single_left_;
+        swingReference(time, sc.task(2));
+        landing_start_ = sc.task(2).desired_position;
+        segment_velocity_ = sc.task(2).desired_velocity;
+        segment_acceleration_ = sc.task(2).desired_acceleration;
+        segment_start_ = t;
+        planStep(time);
+      }
       break;
     case WalkPhase::kLandTransition:
       if (t >= opt_.timing.transition) {

@@ -218,12 +218,17 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
   return out;
 }
 
-StepToStep stepToStepMatrix(double h, double T, double t_prime, double kappa, double g) {
-  const double w = std::sqrt(g / h), C = std::cosh(w * T), S = std::sinh(w * T);
-  const double coth = 1.0 / std::tanh(w * t_prime);
+StepToStep stepToStepMatrix(double h, double T, double t_prime, double kappa, double g, double dual_time) {
+  // With the double-support coast (PlannerParams::dual_time = t_c): after the switch the CoM moves
+  // at constant velocity for t_c, x_c = x + ẋ t_c; the footstep is x_p = x_c + ẋ coth(ω (t′ − t_c))/ω
+  // + κ x; then the pendulum on x_p runs for T − t_c. With C, S of ω (T − t_c):
+  //   x⁺ = (1 + κ − κ C) x + (t_c + (S + (1 − C) coth)/ω) ẋ,   ẋ⁺ = −κ ω S x + (C − S coth) ẋ
+  // (t_c = 0: eqs. 20-26 with the sign of κ that gives Table II).
+  const double tc = std::clamp(dual_time, 0.0, std::min(t_prime, T));
+  const double w = std::sqrt(g / h), C = std::cosh(w * (T - tc)), S = std::sinh(w * (T - tc));
+  const double coth = 1.0 / std::tanh(w * (t_prime - tc));
   StepToStep out;
-  // A + B K with K = [1 + κ, coth(ω t′)/ω]  (eqs. 20-26 with the sign of κ that gives Table II)
-  out.A_prime << 1.0 + kappa - kappa * C, (S + (1.0 - C) * coth) / w, -kappa * w * S, C - S * coth;
+  out.A_prime << 1.0 + kappa - kappa * C, tc + (S + (1.0 - C) * coth) / w, -kappa * w * S, C - S * coth;
   Eigen::EigenSolver<Eigen::Matrix2d> es(out.A_prime);
   out.eigenvalues = es.eigenvalues();
   return out;

@@ -59,6 +59,12 @@ def swing_and_terrain_defaults(hume_cfg) -> dict:
             "com_spacing": tp["com_spacing"], "edge_height": tp["edge_height"], "edge_keepout": tp["edge_keepout"]}
 
 
+def dual_support_time(planner_cfg) -> float:
+    """s from a touchdown (the planner's switch) to the next lift-off: both transitions and the
+    dual support (Table II), in which the CoM coasts in the planner's model."""
+    return float(planner_cfg["transition"] * 2 + planner_cfg["dual_support"])
+
+
 def walking_options(info, hume_cfg, params, height_map=None):
     """The robot software's options, grouped as WalkingOptions is (timing, swing, planner,
     estimator, terrain), from config/hume.toml and the run's parameters."""
@@ -75,9 +81,12 @@ def walking_options(info, hume_cfg, params, height_map=None):
     tm = o.timing
     tm.transition, tm.lifting, tm.landing, tm.dual_support = pl["transition"], pl["lifting"], pl["landing"], pl["dual_support"]
     tm.release_time = SUPPORT_TIME
+    tm.replan_velocity_error = params.get("replan_velocity_error", pl.get("replan_velocity_error", 0.0))
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
+    # s the planner's CoM coasts after each switch (0: off; balance.dual_support_time(pl) is the
+    # double support that follows a touchdown, docs/experiments.md)
     pp.dual_time = params.get("dual_time", pl.get("dual_time", 0.0))
     # adaptive step timing (off: Table II's fixed timing); min_time_to_switch is the shortest landing
     pp.adapt_timing = bool(params.get("adapt_timing", pl.get("adapt_timing", False)))
@@ -240,7 +249,7 @@ def parameters(mode: str = "balance") -> dict:
          "rate_lead": pl.get("rate_lead", 0.0), "settle_time": hc.get("estimator", {}).get("settle_time", 0.0),
          "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"]),
          "adapt_timing": pl.get("adapt_timing", False), "max_timing_delay": pl.get("max_timing_delay", 0.0),
-         "min_landing_time": pl.get("min_landing_time", 0.08),
+         "min_landing_time": pl.get("min_landing_time", 0.08), "replan_velocity_error": pl.get("replan_velocity_error", 0.0),
          "pivot_at_footstep": pl.get("pivot_at_footstep", True)}
     p.update(swing_and_terrain_defaults(hc))
     if mode == "terrain":

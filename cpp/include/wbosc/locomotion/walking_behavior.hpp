@@ -38,6 +38,14 @@ struct WalkingTiming {
   double transition = 0.024, lifting = 0.145, landing = 0.15, dual_support = 0.016;
   double max_late = 0.1;              // the landing may overrun this long before the step is forced
   double plan_fraction = 0.7;         // of the lifting phase: when the planner runs
+  // (not in the paper, which plans once) a re-plan in the landing phase when the CoM velocity
+  // leaves the plan's own prediction by more than replan_velocity_error (m/s; a push after the
+  // plan): the step under way answers it. Checked every replan_period s, until replan_until s
+  // before the nominal switch; the landing polynomial restarts from the reference's position,
+  // velocity and acceleration. 0: plan once. Undisturbed steps are planned exactly as without it.
+  double replan_velocity_error = 0.0;
+  double replan_period = 0.01;
+  double replan_until = 0.06;
   double release_time = 0.3;          // the robot takes its first step after this time
 };
 
@@ -58,9 +66,10 @@ struct SwingOptions {
 
 // the phase-space planner and what it is given
 struct StepPlanningOptions {
-  PlannerParams params;
+  PlannerParams params;               // params.dual_time: the double support the CoM coasts through
   // m: the planner's CoM velocity + ω_torso × (this · torso z axis); a correction found by tuning
-  // for the double support and SEA lag the pendulum does not model (0: off)
+  // for the double support and SEA lag the pendulum does not model (0: off; the coast through
+  // double support with the torque delivered is the modelled alternative, docs/experiments.md)
   double rate_lead = 0.0;
   double com_height = -1.0;           // m: CoM above the smoothed ground (< 0: as at release)
   // the next pivot's height: the map's ground at the planned footstep (a second plan where it
@@ -118,6 +127,8 @@ class WalkingBehavior : public RobotSoftware {
   void enter(WalkPhase phase, double time) noexcept;
   void swingReference(double time, Task& swing) noexcept;
   void planStep(double time) noexcept;
+  bool disturbed(double time) noexcept;  // the CoM velocity has left the last plan's prediction
+  Eigen::Vector3d plannerVelocity() const noexcept;  // the CoM velocity the planner starts from
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
 
@@ -130,7 +141,10 @@ class WalkingBehavior : public RobotSoftware {
   std::unique_ptr<PhaseSpacePlanner> planner_;
   int lfoot_ = 0, rfoot_ = 1;
   WalkPhase phase_ = WalkPhase::kStartup;
-  double phase_start_ = 0.0, landing_end_ = 0.0, touchdown_time_ = -1.0;
+  double phase_start_ = 0.0, landing_end_ = 0.0, touchdown_time_ = -1.0, last_plan_ = 0.0;
+  // the landing polynomial's start (s after the landing began) and state there (re-plans move it)
+  double segment_start_ = 0.0;
+  Eigen::Vector3d segment_velocity_ = Eigen::Vector3d::Zero(), segment_acceleration_ = Eigen::Vector3d::Zero();
   int landed_foot_ = -1;
   bool swing_left_ = false, planned_ = false, released_ = false, started_ = false;
   int steps_ = 0;
@@ -139,6 +153,9 @@ class WalkingBehavior : public RobotSoftware {
   Eigen::Vector3d transition_force_ = Eigen::Vector3d::Zero();
   double com_height_ = 0.8, yaw_ref_ = 0.0, lift_clearance_ = 0.0;
   PlanResult plan_;
+  PipState plan_state_;               // the CoM state the last plan started from (at last_plan_)
+  Eigen::Vector3d plan_pivot_ = Eigen::Vector3d::Zero();
+  double last_check_ = 0.0;
   Eigen::VectorXd tau_;
   FaultMonitor monitor_;
   SensorReadings clean_;              // this tick's readings after the fault checks

@@ -172,7 +172,10 @@ struct StepToStep {
   Eigen::Matrix2d A_prime;  // closed-loop step-to-step matrix
   Eigen::Vector2cd eigenvalues;
 };
-// Linear inverted pendulum of height h, step period T, law x_p = x + ẋ coth(ω t′)/ω + κ (x − x_d).
-StepToStep stepToStepMatrix(double height, double period, double t_prime, double kappa, double gravity = 9.81);
+// Linear inverted pendulum of height h, step period T, law x_p = x + ẋ coth(ω t′)/ω + κ (x − x_d);
+// with dual_time t_c > 0 the planner's double-support coast (the CoM at constant velocity for t_c
+// after the switch, then the pendulum on the new foot; t′ and T count from the switch).
+StepToStep stepToStepMatrix(double height, double period, double t_prime, double kappa, double gravity = 9.81,
+                            double dual_time = 0.0);
 
 }  // namespace wbosc
