@@ -59,12 +59,6 @@ def swing_and_terrain_defaults(hume_cfg) -> dict:
             "com_spacing": tp["com_spacing"], "edge_height": tp["edge_height"], "edge_keepout": tp["edge_keepout"]}
 
 
-def dual_support_time(planner_cfg) -> float:
-    """s from a touchdown (the planner's switch) to the next lift-off: both transitions and the
-    dual support (Table II), in which the CoM coasts in the planner's model."""
-    return float(planner_cfg["transition"] * 2 + planner_cfg["dual_support"])
-
-
 def walking_options(info, hume_cfg, params, height_map=None):
     """The robot software's options, grouped as WalkingOptions is (timing, swing, planner,
     estimator, terrain), from config/hume.toml and the run's parameters."""
@@ -85,8 +79,8 @@ def walking_options(info, hume_cfg, params, height_map=None):
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
-    # s the planner's CoM coasts after each switch (0: off; balance.dual_support_time(pl) is the
-    # double support that follows a touchdown, docs/experiments.md)
+    # s the planner's CoM coasts after each switch (0: off; the double support that follows a
+    # touchdown is 2 transition + dual_support = 0.064 s, docs/experiments.md)
     pp.dual_time = params.get("dual_time", pl.get("dual_time", 0.0))
     # adaptive step timing (off: Table II's fixed timing); min_time_to_switch is the shortest landing
     pp.adapt_timing = bool(params.get("adapt_timing", pl.get("adapt_timing", False)))
