@@ -1,8 +1,10 @@
 """A short push campaign as a regression test: the realistic stepping robot recovers from 0.1 s
 pushes of up to 3.3 N s in any direction at any time of the step. The 1000-run push-envelope
-campaign measured 100 % recovery there (333 runs, 95 % interval 97.8-100 %, docs/experiments.md),
-so at least 28 of 30 must recover: a true rate of 99 % fails this with P ≈ 0.004, a regression
-to 85 % passes it with P ≈ 0.18. The runs are drawn by the campaign seed, not chosen."""
+campaign measured 98.2 % there (327 of 333 runs, 95 % interval 96.1-99.2 %, docs/experiments.md;
+the six failures are leftward pushes, 50-87°, while the left leg lifts), so at least 54 of 60 must
+recover: at a true rate of 98 % this fails with P < 0.001, a regression to 85 % passes it with
+P ≈ 0.18 (and to the 96.4 % of the stepping without re-planning with P ≈ 0.99: a regression
+test, not a comparison). The runs are drawn by the campaign seed, not chosen."""
 import json
 import subprocess
 import sys
@@ -12,7 +14,7 @@ SPEC = """
 name = "push-regression"
 experiment = "balance"
 variant = "realistic"
-runs = 30
+runs = 60
 seed = 11
 duration = 5.5
 
@@ -48,11 +50,11 @@ def test_pushes_below_3_3_newton_seconds_are_recovered(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
-    assert len(rows) == 30 and all(row["status"] in ("success", "failure") for row in rows)
+    assert len(rows) == 60 and all(row["status"] in ("success", "failure") for row in rows)
     recovered = sum(row["status"] == "success" for row in rows)
     failed = [(round(row["impulse"], 2), round(row["direction"]), round(row["push_start"], 3))
               for row in rows if row["status"] != "success"]
-    assert recovered >= 28, failed
+    assert recovered >= 54, failed
 
 
 def _plans(log):
@@ -64,15 +66,8 @@ def _plans(log):
     return [(pt[i], log["robot_plan_foot_x"][i], log["robot_plan_foot_y"][i], log["robot_swing_left"][i]) for i in idx]
 
 
-# the modelled alternative to the rate lead (docs/experiments.md, "Double support in the plan"):
-# the coast through double support, the torque delivered as commanded
-COAST = {"dual_time": 0.064, "rate_lead": 0.0, "t_prime": [0.28, 0.22]}
-DELIVERED = {"torque_control": {"feedforward": 1.0}}
-
-
 def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
-    """Re-planning in the landing (`replan_velocity_error` 0.1 m/s), on the stepping whose planner
-    models the double support: an undisturbed run is planned exactly as with re-planning off (the
+    """Re-planning in the landing (`replan_velocity_error` 0.1 m/s): an undisturbed run is planned exactly as with re-planning off (the
     CoM velocity stays within the plan's own prediction), and a sideways push that begins just
     after a step was planned moves that step's footstep the way the push goes before the foot
     lands; with re-planning off the foot lands where it was planned."""
@@ -80,18 +75,18 @@ def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
 
     from wbosc.experiments import balance
 
-    on, off = dict(COAST, replan_velocity_error=0.1), dict(COAST, replan_velocity_error=0.0)
-    quiet, *_ = balance.simulate("realistic", seed=0, duration=3.0, world=DELIVERED, params=on)
-    still, *_ = balance.simulate("realistic", seed=0, duration=3.0, world=DELIVERED, params=off)
+    on, off = {"replan_velocity_error": 0.1}, {"replan_velocity_error": 0.0}
+    quiet, *_ = balance.simulate("realistic", seed=0, duration=3.0, params=on)
+    still, *_ = balance.simulate("realistic", seed=0, duration=3.0, params=off)
     assert np.array_equal(quiet["com_position"], still["com_position"])
     plans = _plans(quiet)
     assert len(plans) == len(_plans(still))
     # the first plan after 2 s with the left foot swinging: push left (+y) 5 ms after it
     t_plan, _, y_plan, _ = next(p for p in plans if p[0] > 2.0 and p[3] > 0.5)
     push = [{"start": t_plan + 0.005, "duration": 0.1, "force": [0.0, 30.0, 0.0]}]
-    pushed, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, world=DELIVERED, params=on)
+    pushed, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, params=on)
     again = [p for p in _plans(pushed) if t_plan < p[0] < t_plan + 0.15]
     assert again, "no re-plan after the push"
     assert again[-1][2] > y_plan + 0.02  # the left foot lands at least 2 cm further left
-    pushed_off, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, world=DELIVERED, params=off)
+    pushed_off, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, params=off)
     assert not [p for p in _plans(pushed_off) if t_plan < p[0] < t_plan + 0.15]

@@ -361,7 +361,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<wbosc::StepPlanningOptions> sp(mod, "StepPlanningOptions");
   sp.def(nb::init<>());
 #define F(name) sp.def_rw(#name, &wbosc::StepPlanningOptions::name);
-  F(params) F(rate_lead) F(com_height) F(pivot_at_footstep) F(goal_speed) F(goal_x_end)
+  F(params) F(com_height) F(pivot_at_footstep) F(goal_speed) F(goal_x_end)
 #undef F
   nb::class_<wbosc::WalkingEstimatorOptions> we(mod, "WalkingEstimatorOptions");
   we.def(nb::init<>());

@@ -176,20 +176,8 @@ bool WalkingBehavior::disturbed(double time) noexcept {
   // plan started from (bounded work: at most the landing's length in 4 ms RK4 steps)
   last_check_ = time;
   const PipState predicted = pip_->integrate(plan_state_, plan_pivot_[0], plan_pivot_[1], plan_pivot_[2], time - last_plan_);
-  const Eigen::Vector3d v = plannerVelocity();  // the velocity the plan started from, as then
+  const Eigen::Vector3d v = model_->comVelocity();
   return std::hypot(v[0] - predicted.dx, v[1] - predicted.dy) > opt_.timing.replan_velocity_error;
-}
-
-Eigen::Vector3d WalkingBehavior::plannerVelocity() const noexcept {
-  // The planner's CoM velocity leads the measured one by the torso's rotation rate: the velocity
-  // of a point `planner.rate_lead` above the CoM along the torso axis (0: the CoM's own). With
-  // series elastic actuators and PI torque loops the torso rolls and pitches while the stance
-  // torques lag, and the point-mass pendulum then under-predicts the divergence; the rate term
-  // steps further out in the direction the torso falls (docs/experiments.md). The modelled
-  // alternative is the coast through double support (params.dual_time) with the torque delivered.
-  const Eigen::Matrix3d Rb = model_->baseRotation();
-  const Eigen::Vector3d omega = Rb * model_->v().segment<3>(3);
-  return model_->comVelocity() + omega.cross(Rb * Eigen::Vector3d(0.0, 0.0, opt_.planner.rate_lead));
 }
 
 void WalkingBehavior::planStep(double time) noexcept {
@@ -200,7 +188,7 @@ void WalkingBehavior::planStep(double time) noexcept {
   const double time_to_switch =
       phase_ == WalkPhase::kLanding ? std::max(0.0, T.landing - t_plan) : std::max(0.0, T.lifting - t_plan) + T.landing;
   const Eigen::Vector3d com = model_->comPosition();
-  const Eigen::Vector3d vcom = plannerVelocity();
+  const Eigen::Vector3d vcom = model_->comVelocity();
   const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
   PlannerParams p = opt_.planner.params;
   // adaptive step timing (off by default): the switch may come no sooner than the rest of the

@@ -38,6 +38,10 @@ IDEAL_WORLD = {
     },
 }
 PRESETS = ("realistic", "ideal")
+# The stepping experiments' world: the SEA torque loops pass the reference torque to the motor
+# (Vallery's form, f = 1): the planner's model assumes the torque is delivered as commanded
+# (config/experiments.toml [balance] torque_feedforward; the stand and wedge keep the world's f = 0)
+WALKING_WORLD = {"torque_control": {"feedforward": float(_CFG["balance"]["torque_feedforward"])}}
 
 
 START_SHIFT = _CFG["balance"]["start_shift"]  # m: toward the first stance foot (the left)
@@ -87,10 +91,10 @@ def walking_options(info, hume_cfg, params, height_map=None):
     pp.max_timing_delay = params.get("max_timing_delay", pl.get("max_timing_delay", 0.0))
     pp.min_time_to_switch = params.get("min_landing_time", pl.get("min_landing_time", 0.08))
     pp.goal_x, pp.goal_y = params["goal"]
+    pp.max_goal_bias = params.get("max_goal_bias", pl.get("max_goal_bias", 0.05))
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
     sp = o.planner
     sp.params = pp
-    sp.rate_lead = params.get("rate_lead", pl.get("rate_lead", 0.0))
     sp.pivot_at_footstep = bool(params.get("pivot_at_footstep", pl.get("pivot_at_footstep", True)))
     sp.goal_speed = params["goal_speed"]
     sp.goal_x_end = params["goal_x_end"]
@@ -124,7 +128,7 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
         p["state"] = "truth" if preset == "ideal" else "estimator"
     if not np.isfinite(duration) or duration <= 0:
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
-    cfg = world_mod.default_world_config()
+    cfg = config_mod.merge(world_mod.default_world_config(), WALKING_WORLD)
     if preset == "ideal":
         cfg = config_mod.merge(cfg, IDEAL_WORLD)
     if p.get("world_terrain"):
@@ -240,7 +244,7 @@ def parameters(mode: str = "balance") -> dict:
     hc = _hume_cfg()
     pl = hc["planner"]
     p = {"kappa": list(pl["kappa"]), "t_prime": list(pl["t_prime"]), "dual_time": pl.get("dual_time", 0.0),
-         "rate_lead": pl.get("rate_lead", 0.0), "settle_time": hc.get("estimator", {}).get("settle_time", 0.0),
+         "max_goal_bias": pl.get("max_goal_bias", 0.05), "settle_time": hc.get("estimator", {}).get("settle_time", 0.0),
          "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"]),
          "adapt_timing": pl.get("adapt_timing", False), "max_timing_delay": pl.get("max_timing_delay", 0.0),
          "min_landing_time": pl.get("min_landing_time", 0.08), "replan_velocity_error": pl.get("replan_velocity_error", 0.0),
@@ -253,7 +257,7 @@ def parameters(mode: str = "balance") -> dict:
 
 
 def world(variant: str | None = None, mode: str = "balance") -> dict:
-    cfg = world_mod.default_world_config()
+    cfg = config_mod.merge(world_mod.default_world_config(), WALKING_WORLD)
     if (variant or "realistic") == "ideal":
         cfg = config_mod.merge(cfg, IDEAL_WORLD)
     if mode == "terrain":

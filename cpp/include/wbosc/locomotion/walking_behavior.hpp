@@ -67,10 +67,6 @@ struct SwingOptions {
 // the phase-space planner and what it is given
 struct StepPlanningOptions {
   PlannerParams params;               // params.dual_time: the double support the CoM coasts through
-  // m: the planner's CoM velocity + ω_torso × (this · torso z axis); a correction found by tuning
-  // for the double support and SEA lag the pendulum does not model (0: off; the coast through
-  // double support with the torque delivered is the modelled alternative, docs/experiments.md)
-  double rate_lead = 0.0;
   double com_height = -1.0;           // m: CoM above the smoothed ground (< 0: as at release)
   // the next pivot's height: the map's ground at the planned footstep (a second plan where it
   // differs from the smoothed ground under the CoM by more than 5 mm); false: the smoothed ground
@@ -128,7 +124,6 @@ class WalkingBehavior : public RobotSoftware {
   void swingReference(double time, Task& swing) noexcept;
   void planStep(double time) noexcept;
   bool disturbed(double time) noexcept;  // the CoM velocity has left the last plan's prediction
-  Eigen::Vector3d plannerVelocity() const noexcept;  // the CoM velocity the planner starts from
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
 
