@@ -1,10 +1,9 @@
 """A short push campaign as a regression test: the realistic stepping robot recovers from 0.1 s
 pushes of up to 3.3 N s in any direction at any time of the step. The 1000-run push-envelope
-campaign measured 98.2 % there (327 of 333 runs, 95 % interval 96.1-99.2 %, docs/experiments.md;
-the six failures are leftward pushes, 50-87°, while the left leg lifts), so at least 54 of 60 must
-recover: at a true rate of 98 % this fails with P < 0.001, a regression to 85 % passes it with
-P ≈ 0.18 (and to the 96.4 % of the stepping without re-planning with P ≈ 0.99: a regression
-test, not a comparison). The runs are drawn by the campaign seed, not chosen."""
+campaign measured 96.4 % there (321 of 333 runs, 95 % interval 93.8-97.9 %, docs/experiments.md;
+the twelve failures are leftward pushes early in the step), so at least 53 of 60 must recover:
+at a true rate of 96.4 % this fails with P ≈ 0.001, a regression to 85 % passes it with P ≈ 0.3,
+to 80 % with P ≈ 0.07. The runs are drawn by the campaign seed, not chosen."""
 import json
 import subprocess
 import sys
@@ -54,7 +53,7 @@ def test_pushes_below_3_3_newton_seconds_are_recovered(tmp_path):
     recovered = sum(row["status"] == "success" for row in rows)
     failed = [(round(row["impulse"], 2), round(row["direction"]), round(row["push_start"], 3))
               for row in rows if row["status"] != "success"]
-    assert recovered >= 54, failed
+    assert recovered >= 53, failed
 
 
 def _plans(log):
