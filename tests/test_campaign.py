@@ -192,7 +192,9 @@ def test_interrupted_campaign_finishes_only_what_is_missing(local, spec_file, tm
     log = tmp_path / "stderr.txt"
     with open(log, "w") as f:  # a file, not a pipe: orphaned workers of a killed campaign may hold it open
         proc = subprocess.Popen([sys.executable, "-m", "wbosc.cli", "campaign", "run", spec_file, "--out", out,
-                                 "--jobs", "1", "--quiet"], stdout=subprocess.DEVNULL, stderr=f)
+                                 "--jobs", "1", "--quiet"], stdout=subprocess.DEVNULL, stderr=f,
+                                # Ctrl-C as at a terminal, also when the harness runs without job control
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         _wait_rows(out, 2, proc)
         helpers = _descendants(proc.pid)
         proc.send_signal(signal.SIGINT if how == "sigint" else signal.SIGKILL)

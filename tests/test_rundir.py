@@ -59,8 +59,11 @@ def test_empty_and_own_folders_are_written_and_replaced(tmp_path):
 
 def _start(args, tmp_path, name):
     err = open(tmp_path / f"{name}.err", "w")
+    # Ctrl-C as at a terminal: a harness started in the background (no job control) hands its
+    # children SIGINT ignored, and Python then never raises KeyboardInterrupt
     return subprocess.Popen([sys.executable, "-m", "wbosc.cli", *map(str, args)], stdout=subprocess.DEVNULL,
-                            stderr=err), tmp_path / f"{name}.err"
+                            stderr=err, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)), \
+        tmp_path / f"{name}.err"
 
 
 def _wait_for_temporary(parent, out, proc, timeout=120):
