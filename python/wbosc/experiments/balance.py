@@ -128,9 +128,7 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
         p["state"] = "truth" if preset == "ideal" else "estimator"
     if not np.isfinite(duration) or duration <= 0:
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
-    cfg = config_mod.merge(world_mod.default_world_config(), WALKING_WORLD)
-    if preset == "ideal":
-        cfg = config_mod.merge(cfg, IDEAL_WORLD)
+    cfg = _stepping_world(preset)
     if p.get("world_terrain"):
         cfg = config_mod.merge(cfg, {"terrain": p["world_terrain"]})
     if world:
@@ -256,10 +254,14 @@ def parameters(mode: str = "balance") -> dict:
     return p
 
 
-def world(variant: str | None = None, mode: str = "balance") -> dict:
+def _stepping_world(preset: str | None) -> dict:
+    """config/world.toml with the stepping experiments' torque loops, and the ideal preset's changes."""
     cfg = config_mod.merge(world_mod.default_world_config(), WALKING_WORLD)
-    if (variant or "realistic") == "ideal":
-        cfg = config_mod.merge(cfg, IDEAL_WORLD)
+    return config_mod.merge(cfg, IDEAL_WORLD) if (preset or "realistic") == "ideal" else cfg
+
+
+def world(variant: str | None = None, mode: str = "balance") -> dict:
+    cfg = _stepping_world(variant)
     if mode == "terrain":
         cfg = config_mod.merge(cfg, {"terrain": terrain_params(terrain_kind(variant))["world_terrain"]})
     return cfg
