@@ -254,11 +254,16 @@ void StateEstimator::update(double time, const SensorReadings& in, RobotModel& m
   if (new_frame) {
     const Eigen::Vector3d p_frame = x_frame_ - R_frame_ * centre_;
     const Eigen::Vector3d p_now = p_frame + v_world_ * std::max(0.0, time - frame_stamp_);
+    if (have_position_ && prev_frame_stamp_ >= 0 && frame_stamp_ > prev_frame_stamp_) {
+      const double df = frame_stamp_ - prev_frame_stamp_;
+      innovation_ += df / (opt_.innovation_filter + df) * ((p_now - p_) - innovation_);
+    }
     p_ = have_position_ ? Eigen::Vector3d(p_ + opt_.position_gain * (p_now - p_)) : p_now;
     have_position_ = true;
   }
   if (!p_.allFinite()) p_ = x_frame_ - R_frame_ * centre_;
   if (!v_world_.allFinite()) v_world_.setZero();
+  if (!innovation_.allFinite()) innovation_.setZero();
   q_.head<3>() = p_;
   v_.head<3>() = R_now_.transpose() * v_world_;
 }

@@ -20,7 +20,7 @@ const char* kNames[WalkingBehavior::kTelemetry] = {
     "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit",
     "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
     "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "fault_flags", "safe_state",
-    "plan_timing_shift"};
+    "plan_timing_shift", "position_innovation"};
 
 void setGains(Task& t, const TaskGains& g, int first) {
   for (int i = 0; i < t.dim(); ++i) {
@@ -175,6 +175,14 @@ bool WalkingBehavior::disturbed(double time) noexcept {
   // the plan's own prediction of the CoM now: the pendulum on the stance foot from the state the
   // plan started from (bounded work: at most the landing's length in 4 ms RK4 steps)
   last_check_ = time;
+  // a sensor the state estimate rests on is flagged (a frozen encoder's substitute rate, a distrusted
+  // contact switch, a rejected gyro): the velocity is too uncertain to re-plan from
+  constexpr unsigned kEstimateFaults = (1u << static_cast<int>(Fault::kEncoderFrozen)) |
+                                       (1u << static_cast<int>(Fault::kContactStuckOpen)) |
+                                       (1u << static_cast<int>(Fault::kContactStuckClosed)) |
+                                       (1u << static_cast<int>(Fault::kGyroSpike)) |
+                                       (1u << static_cast<int>(Fault::kGyroSaturation));
+  if (monitor_.flags() & kEstimateFaults) return false;
   const PipState predicted = pip_->integrate(plan_state_, plan_pivot_[0], plan_pivot_[1], plan_pivot_[2], time - last_plan_);
   const Eigen::Vector3d v = model_->comVelocity();
   return std::hypot(v[0] - predicted.dx, v[1] - predicted.dy) > opt_.timing.replan_velocity_error;
@@ -429,6 +437,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   int deficit = 0;
   for (const auto& l : c->levels()) deficit += l.dim - l.rank;
   telemetry_[39] = deficit;
+  telemetry_[51] = state_->estimator().positionInnovation().head<2>().norm();
   telemetry_.segment<4>(40) = Eigen::Quaterniond(state_->estimator().gyroOnlyRotation()).coeffs();
   telemetry_.segment<4>(44) = Eigen::Quaterniond(state_->estimator().mocapOnlyRotation()).coeffs();
 }

@@ -50,8 +50,19 @@ struct FaultMonitorOptions {
   double contact_time = 0.04;       // s
   double contact_height = 0.02;     // m
   double touch_height = 0.004;      // m
-  double encoder_slip = 0.03;       // rad
-  double encoder_velocity_filter = 0.005;  // s: low-pass of the substitute link rate
+  // rad. A stance knee moves only about ±0.04 rad in a step: at 0.03 rad a knee frozen in its
+  // stance went unflagged until its next swing, and the robot, stepping on the frozen angle for
+  // 0.4 s, fell in 19 of 21 runs (0.01: none of 24). The bound holds no false alarm: a link at rest
+  // with its stiffness within 20 % of k moves its motor by at most Δτ_s/(0.8 k), and sensor noise
+  // (0.1 mrad, 0.3 N m / 0.8 k ≈ 1 mrad) is 10x below 0.01 rad.
+  double encoder_slip = 0.01;
+  // s: low-pass of the substitute link rate. The differentiated spring torque is noisy (0.3 N m at
+  // 3 kHz: ~3 rad/s raw); RMS error against the true link rate, knees and hips, seed 3: 0.15-0.19
+  // rad/s at 5 ms, 0.15-0.24 at 10 ms, 0.23-0.38 at 20 ms; but at 5 ms the swing leg's damping
+  // amplifies the high-frequency part: frozen right knee with encoder_slip 0.01, 10 of 16 runs
+  // survived at 5 ms, 24 of 24 at 10 ms
+  // (docs/world.md, "Faults").
+  double encoder_velocity_filter = 0.01;
   // N m/rad per joint (model order), the robot's knowledge of its springs; empty: Hume's
   Eigen::VectorXd spring_stiffness;
   double stiffness_margin = 0.8;    // the encoder test uses this fraction of the stiffness (conservative)

@@ -46,6 +46,9 @@ struct StateEstimatorOptions {
   double outlier_threshold = 0.02;           // LED residual that knocks the LED out (m)
   double velocity_filter = 0.004;            // s
   double position_gain = 0.2;
+  // s: low-pass of the position innovation (the fitted pattern centre against the position the
+  // leg kinematics carried forward; positionInnovation())
+  double innovation_filter = 0.02;
 };
 
 namespace estimator_status {
@@ -87,6 +90,13 @@ class StateEstimator {
   const Eigen::Vector3d& patternCentreAtFrame() const { return x_frame_; }
   double lastFrameStamp() const { return frame_stamp_; }
   unsigned status() const { return status_; }
+  // The motion capture's disagreement with the leg odometry: at each frame, the pattern centre's
+  // base position carried to now minus the position the base velocity (from the stance legs'
+  // encoders) carried forward since the last frame, low-passed over `innovation_filter` (m,
+  // world frame). Zero-mean noise (~0.1 mm) while the encoders and the model are right; a bias
+  // grows when the odometry is wrong (a frozen or slipping encoder, a slipping foot). A push
+  // does not show in it: the legs measure the velocity it causes.
+  const Eigen::Vector3d& positionInnovation() const { return innovation_; }
   const Eigen::VectorXd& q() const { return q_; }
   const Eigen::VectorXd& v() const { return v_; }
   double lambda() const { return opt_.lambda; }
@@ -116,6 +126,7 @@ class StateEstimator {
   // base state
   Eigen::VectorXd q_, v_;
   Eigen::Vector3d p_ = Eigen::Vector3d::Zero(), v_world_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d innovation_ = Eigen::Vector3d::Zero();
   double last_time_ = -1.0, last_mocap_seen_ = -1.0;
   bool have_position_ = false;
 };

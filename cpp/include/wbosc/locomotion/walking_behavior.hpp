@@ -43,6 +43,8 @@ struct WalkingTiming {
   // plan): the step under way answers it. Checked every replan_period s, until replan_until s
   // before the nominal switch; the landing polynomial restarts from the reference's position,
   // velocity and acceleration. 0: plan once. Undisturbed steps are planned exactly as without it.
+  // Never while the fault monitor flags a sensor the state estimate rests on (a frozen encoder, a
+  // distrusted contact switch, a rejected gyro sample): that velocity is not worth re-planning from.
   double replan_velocity_error = 0.0;
   double replan_period = 0.01;
   double replan_until = 0.06;
@@ -112,7 +114,7 @@ class WalkingBehavior : public RobotSoftware {
   void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept override;
   void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
-  static constexpr int kTelemetry = 51;
+  static constexpr int kTelemetry = 52;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   int steps() const { return steps_; }
