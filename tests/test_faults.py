@@ -193,3 +193,19 @@ def test_stand_rides_out_an_outage_and_goes_limp_on_a_failed_gyro():
     (reason, t_safe), = detected(m, "safe_state")
     assert reason == "gyro_failed" and 1.25 <= t_safe <= 1.252
     assert_damping_only(log, t_safe)
+
+
+def test_position_innovation_shows_a_frozen_encoder_in_the_odometry():
+    """The estimator's position innovation (mocap against leg odometry, low-passed over 20 ms)
+    stays below 1 mm in unfaulted stepping (0.17-0.47 mm max, seeds 0-2) and rises above 1.2 mm
+    within 0.4 s of a frozen knee or hip encoder (1.6-23 mm)."""
+    for seed in range(3):
+        log, fell, m = stepping({}, duration=3.0, seed=seed)
+        t = log["time"][:, 0]
+        assert log["robot_position_innovation"][t > 0.5].max() < 1e-3
+    for seed, (joint, start) in enumerate([("r_knee", 1.52), ("l_hip", 1.90)]):
+        log, fell, m = stepping({"encoder": {"enabled": True, "start": start, "joint": joint}}, duration=start + 0.5,
+                                seed=seed)
+        t = log["time"][:, 0]
+        inn = log["robot_position_innovation"]
+        assert inn[(t > 0.5) & (t < start)].max() < 1e-3 < 1.2e-3 < inn[(t > start) & (t < start + 0.4)].max()

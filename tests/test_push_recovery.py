@@ -89,3 +89,33 @@ def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
     assert again[-1][2] > y_plan + 0.02  # the left foot lands at least 2 cm further left
     pushed_off, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, params=off)
     assert not [p for p in _plans(pushed_off) if t_plan < p[0] < t_plan + 0.15]
+
+
+def _replans(log, after):
+    """Times of the plans made in a landing (re-plans) after `after`."""
+    import numpy as np
+
+    pt, phase, t = log["robot_plan_time"], log["robot_phase"], log["time"][:, 0]
+    idx = np.nonzero(np.diff(pt) != 0)[0] + 1
+    return [pt[i] for i in idx if phase[i] == 4 and t[i] > after]
+
+
+def test_no_re_plan_once_a_sensor_the_estimate_rests_on_is_flagged():
+    """With the left hip's encoder frozen (flagged within a few steps) the velocity comes from its
+    substitute across the spring: the push that re-plans the step under way in the unfaulted run
+    re-plans nothing once the encoder is flagged."""
+    from wbosc.experiments import balance
+    from wbosc.sim import world as W
+
+    on = {"replan_velocity_error": 0.1}
+    quiet, *_ = balance.simulate("realistic", seed=0, duration=3.0, params=on)
+    t_plan = next(p[0] for p in _plans(quiet) if p[0] > 2.0 and p[3] > 0.5)
+    push = [{"start": t_plan + 0.005, "duration": 0.1, "force": [0.0, 30.0, 0.0]}]
+    pushed, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, params=on)
+    assert _replans(pushed, t_plan)  # the push is answered by a re-plan
+    frozen = {"faults": {"encoder": {"enabled": True, "start": 1.5, "joint": "l_hip"}}}
+    log, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push, params=on, world=frozen)
+    (t_det,) = [e["time_s"] for e in W.outcome_metrics(W.last_simulation())["faults_detected"]
+                if e["name"] == "encoder_frozen"]
+    assert t_det < t_plan
+    assert _replans(log, t_det) == []

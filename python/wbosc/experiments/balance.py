@@ -80,6 +80,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     tm.transition, tm.lifting, tm.landing, tm.dual_support = pl["transition"], pl["lifting"], pl["landing"], pl["dual_support"]
     tm.release_time = SUPPORT_TIME
     tm.replan_velocity_error = params.get("replan_velocity_error", pl.get("replan_velocity_error", 0.0))
+    tm.replan_until = params.get("replan_until", pl.get("replan_until", 0.06))
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
@@ -246,6 +247,7 @@ def parameters(mode: str = "balance") -> dict:
          "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"]),
          "adapt_timing": pl.get("adapt_timing", False), "max_timing_delay": pl.get("max_timing_delay", 0.0),
          "min_landing_time": pl.get("min_landing_time", 0.08), "replan_velocity_error": pl.get("replan_velocity_error", 0.0),
+         "replan_until": pl.get("replan_until", 0.06),
          "pivot_at_footstep": pl.get("pivot_at_footstep", True)}
     p.update(swing_and_terrain_defaults(hc))
     if mode == "terrain":
