@@ -1,9 +1,9 @@
 """A short push campaign as a regression test: the realistic stepping robot recovers from 0.1 s
 pushes of up to 3.3 N s in any direction at any time of the step. The 1000-run push-envelope
-campaign measured 96.4 % there (321 of 333 runs, 95 % interval 93.8-97.9 %, docs/experiments.md;
-the twelve failures are leftward pushes early in the step), so at least 53 of 60 must recover:
-at a true rate of 96.4 % this fails with P ≈ 0.001, a regression to 85 % passes it with P ≈ 0.3,
-to 80 % with P ≈ 0.07. The runs are drawn by the campaign seed, not chosen."""
+campaign measured 98.2 % there with the default's re-planning (96.1-99.2 %; 96.4 % planned once,
+docs/experiments.md), so at least 53 of 60 must recover: at a true rate of 98.2 % this fails
+with P ≈ 1e-5 (at 96.4 %: 0.001), a regression to 85 % passes it with P ≈ 0.3, to 80 % with
+P ≈ 0.07. The runs are drawn by the campaign seed, not chosen."""
 import json
 import subprocess
 import sys
@@ -104,6 +104,8 @@ def test_no_re_plan_once_a_sensor_the_estimate_rests_on_is_flagged():
     """With the left hip's encoder frozen (flagged within a few steps) the velocity comes from its
     substitute across the spring: the push that re-plans the step under way in the unfaulted run
     re-plans nothing once the encoder is flagged."""
+    import numpy as np
+
     from wbosc.experiments import balance
     from wbosc.sim import world as W
 
@@ -118,4 +120,12 @@ def test_no_re_plan_once_a_sensor_the_estimate_rests_on_is_flagged():
     (t_det,) = [e["time_s"] for e in W.outcome_metrics(W.last_simulation())["faults_detected"]
                 if e["name"] == "encoder_frozen"]
     assert t_det < t_plan
+    # the faulted run does meet the push in a landing, and the push moves its CoM sideways by more
+    # than the re-plan bound (0.1 m/s) there: a re-plan would be due (the build before the block
+    # re-planned this run at 2.41 s)
+    t = log["time"][:, 0]
+    during = (t > t_plan) & (t < t_plan + 0.12)
+    assert (log["robot_phase"][during] == 4).any()
+    vy = log["robot_est_com_vy"]
+    assert np.ptp(vy[during]) > 0.1
     assert _replans(log, t_det) == []

@@ -255,7 +255,9 @@ void StateEstimator::update(double time, const SensorReadings& in, RobotModel& m
     const Eigen::Vector3d p_frame = x_frame_ - R_frame_ * centre_;
     const Eigen::Vector3d p_now = p_frame + v_world_ * std::max(0.0, time - frame_stamp_);
     if (have_position_ && prev_frame_stamp_ >= 0 && frame_stamp_ > prev_frame_stamp_) {
-      const double df = frame_stamp_ - prev_frame_stamp_;
+      // (the frame interval in the weight capped at 5 ms: after a dropout one frame does not
+      // carry the weight of the whole gap)
+      const double df = std::min(frame_stamp_ - prev_frame_stamp_, 0.005);
       innovation_ += df / (opt_.innovation_filter + df) * ((p_now - p_) - innovation_);
     }
     p_ = have_position_ ? Eigen::Vector3d(p_ + opt_.position_gain * (p_now - p_)) : p_now;

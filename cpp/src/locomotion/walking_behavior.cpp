@@ -175,11 +175,11 @@ bool WalkingBehavior::disturbed(double time) noexcept {
   // the plan's own prediction of the CoM now: the pendulum on the stance foot from the state the
   // plan started from (bounded work: at most the landing's length in 4 ms RK4 steps)
   last_check_ = time;
-  // a sensor the state estimate rests on is flagged (a frozen encoder's substitute rate, a distrusted
-  // contact switch, a rejected gyro): the velocity is too uncertain to re-plan from
+  // a sensor the velocity estimate rests on is flagged (a frozen encoder's noisy substitute rate, a
+  // rejected gyro sample): too uncertain to re-plan from. Not a distrusted contact switch: the
+  // phase stands in for it as well as the switch did, and hard pushes raise that flag (latched)
+  // in unfaulted runs (71 of the 1000 push-envelope runs), where re-planning is what recovers.
   constexpr unsigned kEstimateFaults = (1u << static_cast<int>(Fault::kEncoderFrozen)) |
-                                       (1u << static_cast<int>(Fault::kContactStuckOpen)) |
-                                       (1u << static_cast<int>(Fault::kContactStuckClosed)) |
                                        (1u << static_cast<int>(Fault::kGyroSpike)) |
                                        (1u << static_cast<int>(Fault::kGyroSaturation));
   if (monitor_.flags() & kEstimateFaults) return false;

@@ -94,8 +94,8 @@ class StateEstimator {
   // base position carried to now minus the position the base velocity (from the stance legs'
   // encoders) carried forward since the last frame, low-passed over `innovation_filter` (m,
   // world frame). Zero-mean noise (~0.1 mm) while the encoders and the model are right; a bias
-  // grows when the odometry is wrong (a frozen or slipping encoder, a slipping foot). A push
-  // does not show in it: the legs measure the velocity it causes.
+  // grows when the odometry is wrong (a frozen encoder, a slipping foot). A push shows in it only
+  // through the slip it may cause: the legs measure the velocity it gives the torso.
   const Eigen::Vector3d& positionInnovation() const { return innovation_; }
   const Eigen::VectorXd& q() const { return q_; }
   const Eigen::VectorXd& v() const { return v_; }

@@ -43,8 +43,8 @@ struct WalkingTiming {
   // plan): the step under way answers it. Checked every replan_period s, until replan_until s
   // before the nominal switch; the landing polynomial restarts from the reference's position,
   // velocity and acceleration. 0: plan once. Undisturbed steps are planned exactly as without it.
-  // Never while the fault monitor flags a sensor the state estimate rests on (a frozen encoder, a
-  // distrusted contact switch, a rejected gyro sample): that velocity is not worth re-planning from.
+  // Never while the fault monitor flags a sensor the velocity estimate rests on (a frozen encoder,
+  // a rejected gyro sample): that velocity is not worth re-planning from.
   double replan_velocity_error = 0.0;
   double replan_period = 0.01;
   double replan_until = 0.06;
