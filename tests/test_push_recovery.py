@@ -56,13 +56,18 @@ def test_pushes_below_3_3_newton_seconds_are_recovered(tmp_path):
     assert recovered >= 53, failed
 
 
-def _plans(log):
-    """(time, footstep x, y, swing_left) of every plan, in order."""
+def _plan_samples(log):
+    """Log sample indices at which a new plan shows."""
     import numpy as np
 
+    return np.nonzero(np.diff(log["robot_plan_time"]) != 0)[0] + 1
+
+
+def _plans(log):
+    """(time, footstep x, y, swing_left) of every plan, in order."""
     pt = log["robot_plan_time"]
-    idx = np.nonzero(np.diff(pt) != 0)[0] + 1
-    return [(pt[i], log["robot_plan_foot_x"][i], log["robot_plan_foot_y"][i], log["robot_swing_left"][i]) for i in idx]
+    return [(pt[i], log["robot_plan_foot_x"][i], log["robot_plan_foot_y"][i], log["robot_swing_left"][i])
+            for i in _plan_samples(log)]
 
 
 def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
@@ -93,11 +98,8 @@ def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
 
 def _replans(log, after):
     """Times of the plans made in a landing (re-plans) after `after`."""
-    import numpy as np
-
     pt, phase, t = log["robot_plan_time"], log["robot_phase"], log["time"][:, 0]
-    idx = np.nonzero(np.diff(pt) != 0)[0] + 1
-    return [pt[i] for i in idx if phase[i] == 4 and t[i] > after]
+    return [pt[i] for i in _plan_samples(log) if phase[i] == 4 and t[i] > after]
 
 
 def test_no_re_plan_once_a_sensor_the_estimate_rests_on_is_flagged():

@@ -60,8 +60,7 @@ struct FaultMonitorOptions {
   // 3 kHz: ~3 rad/s raw); RMS error against the true link rate, knees and hips, seed 3: 0.15-0.19
   // rad/s at 5 ms, 0.15-0.24 at 10 ms, 0.23-0.38 at 20 ms; but at 5 ms the swing leg's damping
   // amplifies the high-frequency part: frozen right knee with encoder_slip 0.01, 10 of 16 runs
-  // survived at 5 ms, 24 of 24 at 10 ms
-  // (docs/world.md, "Faults").
+  // survived at 5 ms, 24 of 24 at 10 ms (docs/world.md, "Faults").
   double encoder_velocity_filter = 0.01;
   // N m/rad per joint (model order), the robot's knowledge of its springs; empty: Hume's
   Eigen::VectorXd spring_stiffness;
