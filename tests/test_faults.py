@@ -198,14 +198,18 @@ def test_stand_rides_out_an_outage_and_goes_limp_on_a_failed_gyro():
     assert_damping_only(log, t_safe)
 
 
-def test_position_innovation_shows_a_frozen_encoder_in_the_odometry():
+def test_innovations_show_a_frozen_encoder_in_the_odometry():
     """The estimator's position innovation (mocap against leg odometry, low-passed over 20 ms)
     stays below 1 mm in unfaulted stepping (0.17-0.47 mm max, seeds 0-2) and rises above 1.2 mm
-    within 0.4 s of a frozen knee or hip encoder (1.6-23 mm)."""
+    within 0.4 s of a frozen knee or hip encoder (1.6-23 mm). The velocity innovation (the two
+    base velocities, each low-passed over 20 ms), on which re-planning is gated at 0.04 m/s, stays
+    below 0.06 m/s unfaulted (0.038-0.046) and passes the gate within 0.1 s of the freeze
+    (0.07-0.13 m/s)."""
     for seed in range(3):
         log, fell, m = stepping({}, duration=3.0, seed=seed)
         t = log["time"][:, 0]
         assert log["robot_position_innovation"][t > 0.5].max() < 1e-3
+        assert log["robot_velocity_innovation"][t > 0.5].max() < 0.06
     for seed, (joint, start) in enumerate([("r_knee", 1.52), ("l_hip", 1.90)]):
         log, fell, m = stepping({"encoder": {"enabled": True, "start": start, "joint": joint}}, duration=start + 0.5,
                                 seed=seed)
@@ -213,3 +217,4 @@ def test_position_innovation_shows_a_frozen_encoder_in_the_odometry():
         inn = log["robot_position_innovation"]
         assert inn[(t > 0.5) & (t < start)].max() < 1e-3
         assert inn[(t > start) & (t < start + 0.4)].max() > 1.2e-3
+        assert log["robot_velocity_innovation"][(t > start) & (t < start + 0.1)].max() > 0.04

@@ -131,3 +131,57 @@ def test_no_re_plan_once_a_sensor_the_estimate_rests_on_is_flagged():
     vy = log["robot_est_com_vy"]
     assert np.ptp(vy[during]) > 0.1
     assert _replans(log, t_det) == []
+
+
+def test_a_push_late_in_the_landing_is_answered_until_the_touchdown():
+    """A sideways push in the last 0.09 s of the left leg's landing leaves the plan's prediction by
+    the re-plan bound only about 0.04 s before the nominal switch: the default (`replan_until` 0)
+    re-plans then and the foot lands at least 3 cm further left; with the former 0.06 s cut-off
+    nothing re-plans and the foot lands where it was planned."""
+    import numpy as np
+
+    from wbosc.experiments import balance
+
+    quiet, *_ = balance.simulate("realistic", seed=0, duration=3.0)
+    t_plan, _, y_plan, _ = next(p for p in _plans(quiet) if p[0] > 2.0 and p[3] > 0.5)
+    # the plan comes at 70 % of the lifting (0.145 s); the landing takes 0.15 s
+    switch = t_plan + 0.3 * 0.145 + 0.15
+    push = [{"start": switch - 0.085, "duration": 0.1, "force": [0.0, 50.0, 0.0]}]
+
+    def touchdown_y(log):
+        t, phase = log["time"][:, 0], log["robot_phase"]
+        k = np.nonzero((t > t_plan) & (phase == 5))[0][0]
+        return log["foot_position"][k, 1]
+
+    log, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push)
+    late = [p for p in _replans(log, t_plan) if p > switch - 0.06]
+    assert late and max(late) < switch + 0.05
+    assert touchdown_y(log) > y_plan + 0.03
+    old, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push,
+                               params={"replan_until": 0.06, "replan_consistency": 0.0})
+    assert [p for p in _replans(old, t_plan) if p < switch + 0.05] == []
+    assert abs(touchdown_y(old) - y_plan) < 0.02
+
+
+def test_no_re_plan_while_the_odometry_and_the_motion_capture_disagree():
+    """Between a frozen hip encoder and its flag the leg odometry's velocity is wrong, and it leaves
+    the plan's prediction: without the consistency check (`replan_consistency` 0) the step is
+    re-planned from it. The motion capture does not see that velocity, so with the check (the
+    default, 0.04 m/s) no re-plan starts before the flag. Four freezes (campaign runs of
+    `encoder-fault` that re-plan before the flag without the check); at most one may differ."""
+    from wbosc.experiments import balance
+    from wbosc.sim import world as W
+
+    def replans_before_flag(seed, joint, start, consistency):
+        log, *_ = balance.simulate("realistic", seed=seed, duration=start + 0.6, params={"replan_consistency": consistency},
+                                   world={"faults": {"encoder": {"enabled": True, "start": start, "joint": joint}}})
+        flagged = [e["time_s"] for e in W.outcome_metrics(W.last_simulation())["faults_detected"]
+                   if e["name"] == "encoder_frozen"]
+        t_flag = flagged[0] if flagged else start + 0.6
+        return [t for t in _replans(log, start) if t < t_flag]
+
+    cases = [(25, "l_hip", 1.844), (9, "l_hip", 2.117), (23, "r_hip", 1.678), (45, "r_hip", 1.727)]
+    unchecked = [bool(replans_before_flag(*c, 0.0)) for c in cases]
+    checked = [bool(replans_before_flag(*c, 0.04)) for c in cases]
+    assert sum(unchecked) >= 3, unchecked
+    assert sum(checked) <= 1, checked

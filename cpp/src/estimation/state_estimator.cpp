@@ -261,11 +261,36 @@ void StateEstimator::update(double time, const SensorReadings& in, RobotModel& m
       innovation_ += df / (opt_.innovation_filter + df) * ((p_now - p_) - innovation_);
     }
     p_ = have_position_ ? Eigen::Vector3d(p_ + opt_.position_gain * (p_now - p_)) : p_now;
+    // the velocity innovation: the base velocity between this frame and the last one, against the
+    // odometry's now (the one the legs gave, or the mocap's own without a foot at rest), through
+    // the same low-pass (weight capped at a 5 ms interval, as above). Not time-aligned: the frame
+    // was captured `delay` (5 ms) before; comparing the odometry over the frame's own interval
+    // instead flags a frozen encoder later, and the encoder-fault campaign lost 10 runs to it and
+    // gained 1 (docs/experiments.md).
+    if (have_position_ && prev_frame_stamp_ >= 0 && frame_stamp_ > prev_frame_stamp_) {
+      const double gap = frame_stamp_ - prev_frame_stamp_;
+      const Eigen::Vector3d vm = (p_frame - base_frame_) / gap;
+      const double df = std::min(gap, 0.005), a = df / (opt_.velocity_innovation_filter + df);
+      if (have_mocap_velocity_) {
+        mocap_velocity_ += a * (vm - mocap_velocity_);
+        odometry_velocity_ += a * (v_world_ - odometry_velocity_);
+      } else {
+        mocap_velocity_ = vm;
+        odometry_velocity_ = v_world_;
+        have_mocap_velocity_ = true;
+      }
+      velocity_innovation_ = odometry_velocity_ - mocap_velocity_;
+    }
+    base_frame_ = p_frame;
     have_position_ = true;
   }
   if (!p_.allFinite()) p_ = x_frame_ - R_frame_ * centre_;
   if (!v_world_.allFinite()) v_world_.setZero();
   if (!innovation_.allFinite()) innovation_.setZero();
+  if (!velocity_innovation_.allFinite() || !mocap_velocity_.allFinite() || !odometry_velocity_.allFinite()) {
+    velocity_innovation_.setZero();
+    have_mocap_velocity_ = false;
+  }
   q_.head<3>() = p_;
   v_.head<3>() = R_now_.transpose() * v_world_;
 }

@@ -20,7 +20,7 @@ const char* kNames[WalkingBehavior::kTelemetry] = {
     "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit",
     "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
     "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "fault_flags", "safe_state",
-    "plan_timing_shift", "position_innovation"};
+    "plan_timing_shift", "position_innovation", "velocity_innovation"};
 
 void setGains(Task& t, const TaskGains& g, int first) {
   for (int i = 0; i < t.dim(); ++i) {
@@ -183,6 +183,10 @@ bool WalkingBehavior::disturbed(double time) noexcept {
                                        (1u << static_cast<int>(Fault::kGyroSpike)) |
                                        (1u << static_cast<int>(Fault::kGyroSaturation));
   if (monitor_.flags() & kEstimateFaults) return false;
+  // the odometry and the motion capture disagree: the odometry is corrupted (not yet flagged)
+  if (opt_.timing.replan_consistency > 0.0 &&
+      state_->estimator().velocityInnovation().head<2>().norm() > opt_.timing.replan_consistency)
+    return false;
   const PipState predicted = pip_->integrate(plan_state_, plan_pivot_[0], plan_pivot_[1], plan_pivot_[2], time - last_plan_);
   const Eigen::Vector3d v = model_->comVelocity();
   return std::hypot(v[0] - predicted.dx, v[1] - predicted.dy) > opt_.timing.replan_velocity_error;
@@ -438,6 +442,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   for (const auto& l : c->levels()) deficit += l.dim - l.rank;
   telemetry_[39] = deficit;
   telemetry_[51] = state_->estimator().positionInnovation().head<2>().norm();
+  telemetry_[52] = state_->estimator().velocityInnovation().head<2>().norm();
   telemetry_.segment<4>(40) = Eigen::Quaterniond(state_->estimator().gyroOnlyRotation()).coeffs();
   telemetry_.segment<4>(44) = Eigen::Quaterniond(state_->estimator().mocapOnlyRotation()).coeffs();
 }

@@ -80,7 +80,8 @@ def walking_options(info, hume_cfg, params, height_map=None):
     tm.transition, tm.lifting, tm.landing, tm.dual_support = pl["transition"], pl["lifting"], pl["landing"], pl["dual_support"]
     tm.release_time = SUPPORT_TIME
     tm.replan_velocity_error = params.get("replan_velocity_error", pl.get("replan_velocity_error", 0.0))
-    tm.replan_until = params.get("replan_until", pl.get("replan_until", 0.06))
+    tm.replan_until = params.get("replan_until", pl.get("replan_until", 0.0))
+    tm.replan_consistency = params.get("replan_consistency", pl.get("replan_consistency", 0.0))
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
@@ -91,6 +92,10 @@ def walking_options(info, hume_cfg, params, height_map=None):
     pp.adapt_timing = bool(params.get("adapt_timing", pl.get("adapt_timing", False)))
     pp.max_timing_delay = params.get("max_timing_delay", pl.get("max_timing_delay", 0.0))
     pp.min_time_to_switch = params.get("min_landing_time", pl.get("min_landing_time", 0.08))
+    # the paper's hybrid rule (Sec. V-B): extend the swing, up to max_extension s, while the
+    # velocity at the following switch would be below min_switch_velocity (0: off)
+    pp.min_switch_velocity = params.get("min_switch_velocity", pl.get("min_switch_velocity", 0.0))
+    pp.max_extension = params.get("max_extension", pl.get("max_extension", 0.1))
     pp.goal_x, pp.goal_y = params["goal"]
     pp.max_goal_bias = params.get("max_goal_bias", pl.get("max_goal_bias", 0.05))
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
@@ -247,7 +252,9 @@ def parameters(mode: str = "balance") -> dict:
          "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"]),
          "adapt_timing": pl.get("adapt_timing", False), "max_timing_delay": pl.get("max_timing_delay", 0.0),
          "min_landing_time": pl.get("min_landing_time", 0.08), "replan_velocity_error": pl.get("replan_velocity_error", 0.0),
-         "replan_until": pl.get("replan_until", 0.06),
+         "replan_until": pl.get("replan_until", 0.0),
+         "replan_consistency": pl.get("replan_consistency", 0.0),
+         "min_switch_velocity": pl.get("min_switch_velocity", 0.0), "max_extension": pl.get("max_extension", 0.1),
          "pivot_at_footstep": pl.get("pivot_at_footstep", True)}
     p.update(swing_and_terrain_defaults(hc))
     if mode == "terrain":

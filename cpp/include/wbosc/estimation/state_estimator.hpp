@@ -49,6 +49,9 @@ struct StateEstimatorOptions {
   // s: low-pass of the position innovation (the fitted pattern centre against the position the
   // leg kinematics carried forward; positionInnovation())
   double innovation_filter = 0.02;
+  // s: low-pass of the velocity innovation (velocityInnovation()): the motion capture's base
+  // velocity (differentiated frame to frame) and the leg odometry's, each through this filter
+  double velocity_innovation_filter = 0.02;
 };
 
 namespace estimator_status {
@@ -97,6 +100,12 @@ class StateEstimator {
   // grows when the odometry is wrong (a frozen encoder, a slipping foot). A push shows in it only
   // through the slip it may cause: the legs measure the velocity it gives the torso.
   const Eigen::Vector3d& positionInnovation() const { return innovation_; }
+  // The leg odometry's base velocity against the motion capture's (the fitted base position
+  // differentiated frame to frame), both low-passed over `velocity_innovation_filter` at the
+  // frames (m/s, world frame). It tells a corrupted odometry (a frozen encoder: the stance leg's
+  // kinematics carry the error, 0.05-0.5 m/s within 50 ms) from a real change of motion (a push:
+  // both see it; unfaulted stepping keeps it below 0.03 m/s in 99 % of the ticks, 0.05 at most).
+  const Eigen::Vector3d& velocityInnovation() const { return velocity_innovation_; }
   const Eigen::VectorXd& q() const { return q_; }
   const Eigen::VectorXd& v() const { return v_; }
   double lambda() const { return opt_.lambda; }
@@ -127,6 +136,10 @@ class StateEstimator {
   Eigen::VectorXd q_, v_;
   Eigen::Vector3d p_ = Eigen::Vector3d::Zero(), v_world_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d innovation_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d base_frame_ = Eigen::Vector3d::Zero();  // the last frame's base position
+  Eigen::Vector3d mocap_velocity_ = Eigen::Vector3d::Zero(), odometry_velocity_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d velocity_innovation_ = Eigen::Vector3d::Zero();
+  bool have_mocap_velocity_ = false;
   double last_time_ = -1.0, last_mocap_seen_ = -1.0;
   bool have_position_ = false;
 };

@@ -47,7 +47,12 @@ struct WalkingTiming {
   // a rejected gyro sample): that velocity is not worth re-planning from.
   double replan_velocity_error = 0.0;
   double replan_period = 0.01;
-  double replan_until = 0.06;
+  double replan_until = 0.06;         // (config/hume.toml: 0, with replan_consistency 0.04)
+  // m/s: no re-plan while the leg odometry's base velocity and the motion capture's disagree by
+  // more than this (StateEstimator::velocityInnovation(), horizontal): the velocity that left the
+  // prediction is then the odometry's error (a frozen encoder before it is flagged), not a push.
+  // 0: no check.
+  double replan_consistency = 0.0;
   double release_time = 0.3;          // the robot takes its first step after this time
 };
 
@@ -114,7 +119,7 @@ class WalkingBehavior : public RobotSoftware {
   void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept override;
   void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
-  static constexpr int kTelemetry = 52;
+  static constexpr int kTelemetry = 53;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   int steps() const { return steps_; }
