@@ -1,9 +1,10 @@
 """A short push campaign as a regression test: the realistic stepping robot recovers from 0.1 s
 pushes of up to 3.3 N s in any direction at any time of the step. The 1000-run push-envelope
-campaign measured 98.2 % there with the default's re-planning (96.1-99.2 %; 96.4 % planned once,
-docs/experiments.md), so at least 53 of 60 must recover: at a true rate of 98.2 % this fails
-with P ≈ 1e-5 (at 96.4 %: 0.001), a regression to 85 % passes it with P ≈ 0.3, to 80 % with
-P ≈ 0.07. The runs are drawn by the campaign seed, not chosen."""
+campaign measured 99.7 % there with the default's re-planning (98.3-99.9 %; 98.2 % with the
+former 0.06 s cut-off, 96.4 % planned once, docs/experiments.md), so at least 53 of 60 must
+recover: at a true rate of 99.7 % this fails with P ≈ 1e-11 (at 98.2 %: 1e-5, at 96.4 %: 0.001),
+a regression to 85 % passes it with P ≈ 0.3, to 80 % with P ≈ 0.07. The runs are drawn by the
+campaign seed, not chosen."""
 import json
 import subprocess
 import sys
