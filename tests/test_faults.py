@@ -203,8 +203,8 @@ def test_innovations_show_a_frozen_encoder_in_the_odometry():
     stays below 1 mm in unfaulted stepping (0.17-0.47 mm max, seeds 0-2) and rises above 1.2 mm
     within 0.4 s of a frozen knee or hip encoder (1.6-23 mm). The velocity innovation (the two
     base velocities, each low-passed over 20 ms), on which re-planning is gated at 0.04 m/s, stays
-    below 0.06 m/s unfaulted (0.038-0.046) and passes the gate within 0.1 s of the freeze
-    (0.07-0.13 m/s)."""
+    below 0.06 m/s unfaulted (0.036-0.046) and rises above that before the encoder is flagged
+    (0.17 and 0.41 m/s)."""
     for seed in range(3):
         log, fell, m = stepping({}, duration=3.0, seed=seed)
         t = log["time"][:, 0]
@@ -217,4 +217,6 @@ def test_innovations_show_a_frozen_encoder_in_the_odometry():
         inn = log["robot_position_innovation"]
         assert inn[(t > 0.5) & (t < start)].max() < 1e-3
         assert inn[(t > start) & (t < start + 0.4)].max() > 1.2e-3
-        assert log["robot_velocity_innovation"][(t > start) & (t < start + 0.1)].max() > 0.04
+        # above the unfaulted level before the flag, while the re-plans rest on the corrupted odometry
+        (t_flag,) = [e["time_s"] for e in m["faults_detected"] if e["name"] == "encoder_frozen"]
+        assert log["robot_velocity_innovation"][(t > start) & (t < t_flag)].max() > 0.06

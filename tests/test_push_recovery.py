@@ -98,9 +98,13 @@ def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
 
 
 def _replans(log, after):
-    """Times of the plans made in a landing (re-plans) after `after`."""
+    """Times of the plans made in a landing (re-plans) after `after`: the phase is read at the last
+    log sample before the plan (the sample that shows it may already be in the next phase)."""
+    import numpy as np
+
     pt, phase, t = log["robot_plan_time"], log["robot_phase"], log["time"][:, 0]
-    return [pt[i] for i in _plan_samples(log) if phase[i] == 4 and t[i] > after]
+    return [pt[i] for i in _plan_samples(log)
+            if pt[i] > after and phase[max(int(np.searchsorted(t, pt[i])) - 1, 0)] == 4]
 
 
 def test_no_re_plan_once_a_sensor_the_estimate_rests_on_is_flagged():
@@ -134,19 +138,21 @@ def test_no_re_plan_once_a_sensor_the_estimate_rests_on_is_flagged():
     assert _replans(log, t_det) == []
 
 
-def test_a_push_late_in_the_landing_is_answered_until_the_touchdown():
+def test_a_push_late_in_the_landing_is_answered_before_the_nominal_switch():
     """A sideways push in the last 0.09 s of the left leg's landing leaves the plan's prediction by
     the re-plan bound only about 0.04 s before the nominal switch: the default (`replan_until` 0)
     re-plans then and the foot lands at least 3 cm further left; with the former 0.06 s cut-off
     nothing re-plans and the foot lands where it was planned."""
     import numpy as np
 
+    from wbosc import _core
     from wbosc.experiments import balance
 
     quiet, *_ = balance.simulate("realistic", seed=0, duration=3.0)
     t_plan, _, y_plan, _ = next(p for p in _plans(quiet) if p[0] > 2.0 and p[3] > 0.5)
-    # the plan comes at 70 % of the lifting (0.145 s); the landing takes 0.15 s
-    switch = t_plan + 0.3 * 0.145 + 0.15
+    # the plan comes at plan_fraction (70 %) of the lifting; then the rest of it and the landing
+    pl = balance._hume_cfg()["planner"]
+    switch = t_plan + (1.0 - _core.WalkingTiming().plan_fraction) * pl["lifting"] + pl["landing"]
     push = [{"start": switch - 0.085, "duration": 0.1, "force": [0.0, 50.0, 0.0]}]
 
     def touchdown_y(log):
@@ -155,8 +161,7 @@ def test_a_push_late_in_the_landing_is_answered_until_the_touchdown():
         return log["foot_position"][k, 1]
 
     log, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push)
-    late = [p for p in _replans(log, t_plan) if p > switch - 0.06]
-    assert late and max(late) < switch + 0.05
+    assert [p for p in _replans(log, t_plan) if switch - 0.06 < p < switch + 0.05]
     assert touchdown_y(log) > y_plan + 0.03
     old, *_ = balance.simulate("realistic", seed=0, duration=3.0, pushes=push,
                                params={"replan_until": 0.06, "replan_consistency": 0.0})

@@ -183,8 +183,9 @@ bool WalkingBehavior::disturbed(double time) noexcept {
                                        (1u << static_cast<int>(Fault::kGyroSpike)) |
                                        (1u << static_cast<int>(Fault::kGyroSaturation));
   if (monitor_.flags() & kEstimateFaults) return false;
-  // the odometry and the motion capture disagree: the odometry is corrupted (not yet flagged)
-  if (opt_.timing.replan_consistency > 0.0 &&
+  // the odometry and the motion capture disagree: the odometry is corrupted (not yet flagged).
+  // (With the true state given to the robot the re-plan does not rest on the estimate.)
+  if (opt_.timing.replan_consistency > 0.0 && !opt_.estimator.use_truth_state &&
       state_->estimator().velocityInnovation().head<2>().norm() > opt_.timing.replan_consistency)
     return false;
   const PipState predicted = pip_->integrate(plan_state_, plan_pivot_[0], plan_pivot_[1], plan_pivot_[2], time - last_plan_);

@@ -80,7 +80,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     tm.transition, tm.lifting, tm.landing, tm.dual_support = pl["transition"], pl["lifting"], pl["landing"], pl["dual_support"]
     tm.release_time = SUPPORT_TIME
     tm.replan_velocity_error = params.get("replan_velocity_error", pl.get("replan_velocity_error", 0.0))
-    tm.replan_until = params.get("replan_until", pl.get("replan_until", 0.0))
+    tm.replan_until = params.get("replan_until", pl.get("replan_until", 0.06))
     tm.replan_consistency = params.get("replan_consistency", pl.get("replan_consistency", 0.0))
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
@@ -252,7 +252,7 @@ def parameters(mode: str = "balance") -> dict:
          "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"]),
          "adapt_timing": pl.get("adapt_timing", False), "max_timing_delay": pl.get("max_timing_delay", 0.0),
          "min_landing_time": pl.get("min_landing_time", 0.08), "replan_velocity_error": pl.get("replan_velocity_error", 0.0),
-         "replan_until": pl.get("replan_until", 0.0),
+         "replan_until": pl.get("replan_until", 0.06),
          "replan_consistency": pl.get("replan_consistency", 0.0),
          "min_switch_velocity": pl.get("min_switch_velocity", 0.0), "max_extension": pl.get("max_extension", 0.1),
          "pivot_at_footstep": pl.get("pivot_at_footstep", True)}

@@ -51,7 +51,8 @@ struct WalkingTiming {
   // m/s: no re-plan while the leg odometry's base velocity and the motion capture's disagree by
   // more than this (StateEstimator::velocityInnovation(), horizontal): the velocity that left the
   // prediction is then the odometry's error (a frozen encoder before it is flagged), not a push.
-  // 0: no check.
+  // 0 (or below): no check; nor with estimator.use_truth_state. Between motion-capture frames
+  // (and through a dropout or an outage) the check uses the last frame's value.
   double replan_consistency = 0.0;
   double release_time = 0.3;          // the robot takes its first step after this time
 };
