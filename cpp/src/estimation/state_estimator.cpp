@@ -255,22 +255,18 @@ void StateEstimator::update(double time, const SensorReadings& in, RobotModel& m
     const Eigen::Vector3d p_frame = x_frame_ - R_frame_ * centre_;
     const Eigen::Vector3d p_now = p_frame + v_world_ * std::max(0.0, time - frame_stamp_);
     if (have_position_ && prev_frame_stamp_ >= 0 && frame_stamp_ > prev_frame_stamp_) {
-      // (the frame interval in the weight capped at 5 ms: after a dropout one frame does not
-      // carry the weight of the whole gap)
-      const double df = std::min(frame_stamp_ - prev_frame_stamp_, 0.005);
+      // (the frame interval in the filter weights capped at 5 ms: after a dropout one frame does
+      // not carry the weight of the whole gap)
+      const double gap = frame_stamp_ - prev_frame_stamp_, df = std::min(gap, 0.005);
       innovation_ += df / (opt_.innovation_filter + df) * ((p_now - p_) - innovation_);
-    }
-    p_ = have_position_ ? Eigen::Vector3d(p_ + opt_.position_gain * (p_now - p_)) : p_now;
-    // the velocity innovation: the base velocity between this frame and the last one, against the
-    // odometry's now (the one the legs gave, or the mocap's own without a foot at rest), through
-    // the same low-pass (weight capped at a 5 ms interval, as above). Not time-aligned: the frame
-    // was captured `delay` (5 ms) before; comparing the odometry over the frame's own interval
-    // instead flags a frozen encoder later, and the encoder-fault campaign lost 10 runs to it and
-    // gained 1 (docs/experiments.md).
-    if (have_position_ && prev_frame_stamp_ >= 0 && frame_stamp_ > prev_frame_stamp_) {
-      const double gap = frame_stamp_ - prev_frame_stamp_;
+      // the velocity innovation: the base velocity between this frame and the last one, against
+      // the odometry's now (the one the legs gave, or the mocap's own without a foot at rest),
+      // both low-passed over velocity_innovation_filter. Not time-aligned: the frame was captured
+      // `delay` (5 ms) before; comparing the odometry over the frame's own interval instead flags
+      // a frozen encoder later, and the encoder-fault campaign lost 10 runs to it and gained 1
+      // (docs/experiments.md).
       const Eigen::Vector3d vm = (p_frame - base_frame_) / gap;
-      const double df = std::min(gap, 0.005), a = df / (opt_.velocity_innovation_filter + df);
+      const double a = df / (opt_.velocity_innovation_filter + df);
       if (have_mocap_velocity_) {
         mocap_velocity_ += a * (vm - mocap_velocity_);
         odometry_velocity_ += a * (v_world_ - odometry_velocity_);
@@ -281,6 +277,7 @@ void StateEstimator::update(double time, const SensorReadings& in, RobotModel& m
       }
       velocity_innovation_ = odometry_velocity_ - mocap_velocity_;
     }
+    p_ = have_position_ ? Eigen::Vector3d(p_ + opt_.position_gain * (p_now - p_)) : p_now;
     base_frame_ = p_frame;
     have_position_ = true;
   }

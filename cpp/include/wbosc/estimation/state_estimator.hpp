@@ -103,8 +103,9 @@ class StateEstimator {
   // The leg odometry's base velocity against the motion capture's (the fitted base position
   // differentiated frame to frame), both low-passed over `velocity_innovation_filter` at the
   // frames (m/s, world frame). It tells a corrupted odometry (a frozen encoder: the stance leg's
-  // kinematics carry the error, 0.06-0.5 m/s before the fault monitor flags it) from a real change of motion (a push:
-  // both see it; unfaulted stepping keeps it below 0.03 m/s in 99 % of the ticks, 0.05 at most).
+  // kinematics carry the error, 0.06-0.5 m/s before the fault monitor flags it) from a real
+  // change of motion (a push: both see it; unfaulted stepping keeps it below 0.03 m/s in 99 % of
+  // the ticks, 0.05 at most).
   const Eigen::Vector3d& velocityInnovation() const { return velocity_innovation_; }
   const Eigen::VectorXd& q() const { return q_; }
   const Eigen::VectorXd& v() const { return v_; }
