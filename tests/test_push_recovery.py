@@ -191,3 +191,26 @@ def test_no_re_plan_while_the_odometry_and_the_motion_capture_disagree():
     checked = [bool(replans_before_flag(*c, 0.04)) for c in cases]
     assert sum(unchecked) >= 3, unchecked
     assert sum(checked) <= 1, checked
+
+
+def test_a_sideways_recovery_may_step_wide():
+    """After a push toward the side of the foot that has just landed, the other foot can only land
+    beside it (no crossing), and the steps after have to go wide. The reach box's bound on the
+    distance from the stance foot was 0.55 m; it is the feet's distance with both legs abducted
+    0.3 rad now (0.8 m, config/hume.toml), and `push-5` recovers 91.0 % against 86.2 % (19 pushes
+    rescued, none lost). Four of those pushes, in four directions: at least three keep stepping
+    for the campaign's 7.5 s with the default, at most one with 0.55 m."""
+    import numpy as np
+    from wbosc.experiments import balance
+
+    def keeps_stepping(seed, direction_deg, start, params):
+        a = np.radians(direction_deg)
+        push = [{"start": start, "duration": 0.1, "force": [50.0 * np.cos(a), 50.0 * np.sin(a), 0.0]}]
+        _, _, fell, _ = balance.simulate("realistic", seed=seed, duration=7.5, params=params, pushes=push)
+        return not fell
+
+    cases = [(76, 151.27, 3.2146), (292, 131.62, 3.2379), (227, 58.49, 3.3271), (158, 301.01, 3.0332)]
+    wide = [keeps_stepping(*c, {}) for c in cases]
+    narrow = [keeps_stepping(*c, {"max_foot_separation": 0.55}) for c in cases]
+    assert sum(wide) >= 3, wide
+    assert sum(narrow) <= 1, narrow

@@ -98,6 +98,8 @@ def walking_options(info, hume_cfg, params, height_map=None):
     pp.max_extension = params.get("max_extension", pl.get("max_extension", 0.1))
     pp.goal_x, pp.goal_y = params["goal"]
     pp.max_goal_bias = params.get("max_goal_bias", pl.get("max_goal_bias", 0.05))
+    pp.max_step_y = params.get("max_step_y", pl.get("max_step_y", 0.40))
+    pp.max_foot_separation = params.get("max_foot_separation", pl.get("max_foot_separation", 0.8))
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
     sp = o.planner
     sp.params = pp
@@ -255,6 +257,8 @@ def parameters(mode: str = "balance") -> dict:
          "replan_until": pl.get("replan_until", 0.06),
          "replan_consistency": pl.get("replan_consistency", 0.0),
          "min_switch_velocity": pl.get("min_switch_velocity", 0.0), "max_extension": pl.get("max_extension", 0.1),
+         "max_step_y": pl.get("max_step_y", 0.40),
+         "max_foot_separation": pl.get("max_foot_separation", 0.8),
          "pivot_at_footstep": pl.get("pivot_at_footstep", True)}
     p.update(swing_and_terrain_defaults(hc))
     if mode == "terrain":
