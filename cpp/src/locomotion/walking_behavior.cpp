@@ -140,6 +140,7 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
     }
     case WalkPhase::kLifting:
       planned_ = false;
+      early_ = 0.0;
       break;
     case WalkPhase::kLanding: {
       WboscController& c = swing_left_ ? *single_right_ : *single_left_;
@@ -199,7 +200,7 @@ void WalkingBehavior::planStep(double time) noexcept {
   const double t_plan = time - phase_start_;
   const WalkingTiming& T = opt_.timing;
   const double time_to_switch =
-      phase_ == WalkPhase::kLanding ? std::max(0.0, T.landing - t_plan) : std::max(0.0, T.lifting - t_plan) + T.landing;
+      phase_ == WalkPhase::kLanding ? std::max(0.0, T.landing + early_ - t_plan) : std::max(0.0, T.lifting - t_plan) + T.landing;
   const Eigen::Vector3d com = model_->comPosition();
   const Eigen::Vector3d vcom = model_->comVelocity();
   const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
@@ -247,7 +248,7 @@ void WalkingBehavior::planStep(double time) noexcept {
   telemetry_[17] = plan_.clamped ? 1.0 : 0.0;
   telemetry_[18] = plan_.extension;
   telemetry_[50] = plan_.timing_shift;
-  landing_end_ = T.landing + plan_.extension + plan_.timing_shift;
+  landing_end_ = T.landing + early_ + plan_.extension + plan_.timing_shift;
 }
 
 void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
@@ -357,14 +358,30 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
       if (t >= opt_.timing.transition) enter(WalkPhase::kLifting, time);
       break;
     case WalkPhase::kLifting:
-      if (!planned_ && t >= opt_.timing.plan_fraction * opt_.timing.lifting) planStep(time);
+      if (!planned_ && t >= opt_.timing.plan_fraction * opt_.timing.lifting) {
+        planStep(time);
+        if (opt_.swing.early_landing_travel >= 0.0 && t < opt_.timing.lifting &&
+            std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel) {
+          // a wide step: the landing polynomial starts now, from the lifting reference's state
+          WboscController& sc = swing_left_ ? *single_right_ : *single_left_;
+          swingReference(time, sc.task(2));
+          const Eigen::Vector3d v = sc.task(2).desired_velocity, a = sc.task(2).desired_acceleration;
+          const double early = opt_.timing.lifting - t;
+          enter(WalkPhase::kLanding, time);
+          early_ = early;
+          landing_end_ += early;
+          segment_velocity_ = v;
+          segment_acceleration_ = a;
+          break;
+        }
+      }
       if (t >= opt_.timing.lifting) enter(WalkPhase::kLanding, time);
       break;
     case WalkPhase::kLanding:
       if ((swing_contact && t >= 0.3 * landing_end_) || t >= landing_end_ + opt_.timing.max_late) {
         enter(WalkPhase::kLandTransition, time);
       } else if (opt_.timing.replan_velocity_error > 0.0 && !swing_contact &&
-                 time - last_check_ >= opt_.timing.replan_period && t <= opt_.timing.landing - opt_.timing.replan_until &&
+                 time - last_check_ >= opt_.timing.replan_period && t <= opt_.timing.landing + early_ - opt_.timing.replan_until &&
                  disturbed(time)) {
         // re-plan from this state; the landing polynomial continues from the reference's
         // position, velocity and acceleration now

@@ -3,7 +3,8 @@
 //   dual support -> lift transition -> lifting -> landing -> landing transition -> dual support,
 // alternating legs, with Table II's timings; the WBOSC task sets of Sec. VI-A (dual support:
 // CoM z, yaw, pitch, roll; single support: CoM z, pitch, roll, swing foot x, y, z); the swing
-// foot first rising to a lift height at fixed x, y, then a cubic to the planned landing point,
+// foot first rising to a lift height at fixed x, y, then a cubic to the planned landing point (a
+// wide step: from its plan on, SwingOptions::early_landing_travel),
 // ending when the contact switch closes (early touchdown) or descending further until it does
 // (late touchdown); contact transitions through the WBOSC transition force (eqs. 1-2); the joint
 // torque controllers' gain schedule switched with the stance leg; the phase-space planner run
@@ -70,6 +71,11 @@ struct SwingOptions {
   // quintic references (zero acceleration at both ends of the rise and of the landing) instead
   // of the cubic rise and cubic landing (acceleration steps at the phase switches)
   bool quintic = false;
+  // m: (not in the paper) when the planned footstep lies farther than this sideways from the
+  // lift-off point (a push's recovery step), the landing starts as soon as the step is planned,
+  // not at the end of the lifting (the nominal switch time is kept): the foot has the rest of the
+  // lifting as well to travel. < 0: off.
+  double early_landing_travel = -1.0;
 };
 
 // the phase-space planner and what it is given
@@ -147,6 +153,7 @@ class WalkingBehavior : public RobotSoftware {
   double phase_start_ = 0.0, landing_end_ = 0.0, touchdown_time_ = -1.0, last_plan_ = 0.0;
   // the landing polynomial's start (s after the landing began) and state there (re-plans move it)
   double segment_start_ = 0.0;
+  double early_ = 0.0;                // s of the lifting the landing took over (early_landing_travel)
   Eigen::Vector3d segment_velocity_ = Eigen::Vector3d::Zero(), segment_acceleration_ = Eigen::Vector3d::Zero();
   int landed_foot_ = -1;
   bool swing_left_ = false, planned_ = false, released_ = false, started_ = false;
