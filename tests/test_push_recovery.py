@@ -193,6 +193,18 @@ def test_no_re_plan_while_the_odometry_and_the_motion_capture_disagree():
     assert sum(checked) <= 1, checked
 
 
+def _push_5(seed, direction_deg, start, params):
+    """One `push-5` run (a 0.1 s push of 5 N s, the campaign's 7.5 s): the log and whether it kept
+    stepping."""
+    import numpy as np
+    from wbosc.experiments import balance
+
+    a = np.radians(direction_deg)
+    push = [{"start": start, "duration": 0.1, "force": [50.0 * np.cos(a), 50.0 * np.sin(a), 0.0]}]
+    log, _, fell, _ = balance.simulate("realistic", seed=seed, duration=7.5, params=params, pushes=push)
+    return log, not fell
+
+
 def test_a_sideways_recovery_may_step_wide():
     """After a push toward the side of the foot that has just landed, the other foot can only land
     beside it (no crossing), and the steps after have to go wide. The reach box's bound on the
@@ -202,18 +214,9 @@ def test_a_sideways_recovery_may_step_wide():
     waits for: the next test). Four of those pushes, in four directions, with the landing at the
     lifting's end: at least three keep stepping for the campaign's 7.5 s with 0.8 m, at most one
     with 0.55 m."""
-    import numpy as np
-    from wbosc.experiments import balance
-
-    def keeps_stepping(seed, direction_deg, start, params):
-        a = np.radians(direction_deg)
-        push = [{"start": start, "duration": 0.1, "force": [50.0 * np.cos(a), 50.0 * np.sin(a), 0.0]}]
-        _, _, fell, _ = balance.simulate("realistic", seed=seed, duration=7.5, params=params, pushes=push)
-        return not fell
-
     cases = [(76, 151.27, 3.2146), (292, 131.62, 3.2379), (227, 58.49, 3.3271), (158, 301.01, 3.0332)]
-    wide = [keeps_stepping(*c, {"early_landing_travel": -1.0}) for c in cases]
-    narrow = [keeps_stepping(*c, {"early_landing_travel": -1.0, "max_foot_separation": 0.55}) for c in cases]
+    wide = [_push_5(*c, {"early_landing_travel": -1.0})[1] for c in cases]
+    narrow = [_push_5(*c, {"early_landing_travel": -1.0, "max_foot_separation": 0.55})[1] for c in cases]
     assert sum(wide) >= 3, wide
     assert sum(narrow) <= 1, narrow
 
@@ -234,22 +237,15 @@ def test_a_wide_recovery_step_starts_its_landing_when_it_is_planned():
     stays. Undisturbed steps never travel that far (at most 0.10 m in the realistic world), and
     they keep the whole lifting. `push-5` recovers 93.5 % against 91.0 % (12 pushes rescued, 2
     lost). Four of the rescued pushes: at least three keep stepping with it, at most one without."""
-    import numpy as np
     from wbosc.experiments import balance
 
     lifting = balance._hume_cfg()["planner"]["lifting"]
     log, _, fell, _ = balance.simulate("realistic", seed=3, duration=6.0)
     assert not fell and min(_lifting_durations(log)) > lifting - 0.002
 
-    def run(seed, direction_deg, start, params):
-        a = np.radians(direction_deg)
-        push = [{"start": start, "duration": 0.1, "force": [50.0 * np.cos(a), 50.0 * np.sin(a), 0.0]}]
-        log, _, fell, _ = balance.simulate("realistic", seed=seed, duration=7.5, params=params, pushes=push)
-        return log, not fell
-
     cases = [(86, 296.13, 3.0331), (142, 89.17, 3.3622), (177, 135.51, 3.2144), (367, 42.84, 3.2089)]
-    early = [run(*c, {}) for c in cases]
-    late = [run(*c, {"early_landing_travel": -1.0})[1] for c in cases]
+    early = [_push_5(*c, {}) for c in cases]
+    late = [_push_5(*c, {"early_landing_travel": -1.0})[1] for c in cases]
     # the wide steps took the landing early: a lifting cut short by about the 30 % after the plan
     assert all(min(_lifting_durations(log)) < 0.75 * lifting for log, _ in early)
     assert sum(ok for _, ok in early) >= 3, [ok for _, ok in early]

@@ -363,15 +363,13 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
         if (opt_.swing.early_landing_travel >= 0.0 && t < opt_.timing.lifting &&
             std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel) {
           // a wide step: the landing polynomial starts now, from the lifting reference's state
-          WboscController& sc = swing_left_ ? *single_right_ : *single_left_;
-          swingReference(time, sc.task(2));
-          const Eigen::Vector3d v = sc.task(2).desired_velocity, a = sc.task(2).desired_acceleration;
-          const double early = opt_.timing.lifting - t;
-          enter(WalkPhase::kLanding, time);
-          early_ = early;
-          landing_end_ += early;
-          segment_velocity_ = v;
-          segment_acceleration_ = a;
+          Task& swing = (swing_left_ ? *single_right_ : *single_left_).task(2);
+          swingReference(time, swing);
+          early_ = opt_.timing.lifting - t;
+          enter(WalkPhase::kLanding, time);  // starts the polynomial at the reference's position
+          landing_end_ += early_;
+          segment_velocity_ = swing.desired_velocity;
+          segment_acceleration_ = swing.desired_acceleration;
           break;
         }
       }
