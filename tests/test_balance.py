@@ -46,7 +46,7 @@ def test_walk_to_a_goal_in_the_ideal_world():
 
 def test_terrain_climb_in_the_ideal_world():
     """The robot follows the goal up onto the platform, perceived as a height map: the CoM
-    surface rises with it, planned footsteps keep 3 cm off the riser, and a footstep on the
+    surface rises with it, planned footsteps keep the keep-out (2 cm) off the riser, and a footstep on the
     platform lands at the map's height there (+ the foot radius). Whether the whole crossing
     succeeds is a rate, measured by campaigns (docs/experiments.md), not by one run. The goal
     moves at 0.12 m/s and the CoM trails it at about 0.1 m/s (the goal bias is capped at 5 cm a
@@ -61,28 +61,29 @@ def test_terrain_climb_in_the_ideal_world():
     assert (log["com_position"][on_top, 2] - log["com_position"][0, 2]).mean() > 0.05
     fx, tz = log["robot_plan_foot_x"], log["robot_swing_target_z"]
     planned = (fx != 0) & (log["robot_phase"] == 4)
-    assert np.abs(fx[planned] - start).min() >= 0.03 - 1e-9
+    assert np.abs(fx[planned] - start).min() >= balance.parameters("terrain")["edge_keepout"] - 1e-9
     on = planned & (fx > start + 0.05) & (fx < end - 0.05)
     assert on.any() and np.allclose(tz[on], rise + 0.01, atol=1e-9)
 
 
 def test_terrain_crossing_in_the_realistic_world(tmp_path):
     """The realistic world (SEAs, latency, noise, estimator) steps up onto the platform and off it
-    on about two thirds of the seeds (68.5 % of 200 in the `terrain` campaign, docs/experiments.md).
-    One seed is a coin toss against any change of the noise stream, so this runs 24 seeds through
-    the campaign pool (14 s: crossings come at 10-13 s) and asks for at least 8 crossings: at a
-    68.5 % rate it fails with P = 1e-4 (at 60 %: 0.002), a regression to 20 % passes with P = 0.09."""
+    on about 95 % of the seeds (94.5 % of 200 in the `terrain` campaign, docs/experiments.md).
+    One seed is a coin toss against any change of the noise stream, so this runs 36 seeds through
+    the campaign pool (14 s: crossings come at 10-13 s; 36 of 36 crossed when this was written)
+    and asks for at least 29: at a 94.5 % rate it fails with P = 6e-4 (at 90 %: 0.024), the
+    former 77 % passes with P = 0.39 and 68 % with P = 0.07."""
     spec = tmp_path / "terrain.toml"
     spec.write_text('[campaign]\nname = "terrain-test"\nexperiment = "terrain"\nvariant = "realistic"\n'
-                    'runs = 24\nseed = 3\nduration = 14.0\n')
+                    'runs = 36\nseed = 3\nduration = 14.0\n')
     out = tmp_path / "campaign"
     r = subprocess.run([sys.executable, "-m", "wbosc.cli", "campaign", "run", str(spec), "--out", str(out), "--quiet"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
-    assert len(rows) == 24 and {row["seed"] for row in rows} == set(range(24))
+    assert len(rows) == 36 and {row["seed"] for row in rows} == set(range(36))
     crossed = sum(row["status"] == "success" for row in rows)
-    assert crossed >= 8, [row["max_com_x_m"] for row in rows]
+    assert crossed >= 29, [row["max_com_x_m"] for row in rows]
 
 
 def test_realistic_world_balances():

@@ -216,3 +216,41 @@ def test_the_planner_on_a_flat_maps_com_surface_is_the_flat_planner():
     plans = [_core.PhaseSpacePlanner(_core.PrismaticInvertedPendulum(s)).plan(state, stance, 0.15, -1, 0.0, p)
              for s in (tr.com_surface, _core.FlatSurface(0.9))]
     assert np.array_equal(plans[0].footstep, plans[1].footstep) and plans[0].converged
+
+
+def _edge_clearance(log, t):
+    """The lowest height of a landing foot's sphere above true ground that is higher than its
+    landing point (the edge it steps down from, the riser it steps up onto), the ground taken
+    over the sphere's footprint along x."""
+    r = hume().metadata["foot_sphere_radius"]
+    fp, landing = log["foot_position"], log["robot_phase"] == 4
+    out = []
+    for k in range(2):  # the left foot is columns 0-2, the right 3-5
+        idx = np.nonzero(landing & ((log["robot_swing_left"] > 0.5) == (k == 0)))[0]
+        p = fp[idx, 3 * k:3 * k + 3]
+        g = np.max([terrain.height(t, p[:, 0] + dx, p[:, 1], seed=0) for dx in np.linspace(-r, r, 5)], axis=0)
+        z_land = log["robot_swing_target_z"][idx] - r
+        out.append((p[:, 2] - r - g)[g > z_land + 0.005])
+    return np.concatenate(out)
+
+
+def test_the_landing_path_clears_the_edges_it_passes():
+    """[swing] path_clearance: where a landing foot would pass over ground higher than its landing
+    point, x and y lead and z keeps the whole landing, so the foot clears the platform's far edge
+    stepping down. Ideal world, the platform crossed in 15 s: with the default 2 cm the sphere
+    passes at least 1.5 cm above the edges (measured 2.3 cm); with it off the same walk passes
+    lower (1.0 cm; with the former 3 cm keep-out it dragged over the far edge, -5 mm)."""
+    t = balance.terrain_world("platform")
+    end = t["platform_start"] + t["platform_length"]
+    clearance = {}
+    for pc in (balance.parameters("terrain")["path_clearance"], -1.0):
+        params = dict(balance.terrain_params("platform"), path_clearance=pc)
+        log, timing, fell, steps = balance.simulate("ideal", duration=15.0, params=params)
+        assert not fell and log["com_position"][-1, 0] > end  # down off the platform
+        c = _edge_clearance(log, t)
+        assert c.size > 20  # it did pass over an edge
+        clearance[pc] = c.min()
+        if pc > 0:
+            assert (log["robot_swing_xy_fraction"] < 1.0).any()
+    assert clearance[0.02] >= 0.015, clearance
+    assert clearance[-1.0] < 0.015, clearance

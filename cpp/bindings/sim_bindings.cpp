@@ -356,7 +356,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<wbosc::SwingOptions> sw(mod, "SwingOptions");
   sw.def(nb::init<>());
 #define F(name) sw.def_rw(#name, &wbosc::SwingOptions::name);
-  F(lift_height) F(clearance) F(reach) F(touchdown_speed) F(quintic) F(early_landing_travel)
+  F(lift_height) F(clearance) F(reach) F(touchdown_speed) F(quintic) F(early_landing_travel) F(path_clearance)
 #undef F
   nb::class_<wbosc::StepPlanningOptions> sp(mod, "StepPlanningOptions");
   sp.def(nb::init<>());

@@ -20,7 +20,7 @@ const char* kNames[WalkingBehavior::kTelemetry] = {
     "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit",
     "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
     "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "fault_flags", "safe_state",
-    "plan_timing_shift", "position_innovation", "velocity_innovation"};
+    "plan_timing_shift", "position_innovation", "velocity_innovation", "swing_xy_fraction"};
 
 void setGains(Task& t, const TaskGains& g, int first) {
   for (int i = 0; i < t.dim(); ++i) {
@@ -149,6 +149,7 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
       segment_velocity_.setZero();
       segment_acceleration_.setZero();
       if (!planned_) planStep(time);
+      shapeLanding();
       break;
     }
     case WalkPhase::kLandTransition: {
@@ -251,6 +252,45 @@ void WalkingBehavior::planStep(double time) noexcept {
   landing_end_ = T.landing + early_ + plan_.extension + plan_.timing_shift;
 }
 
+double WalkingBehavior::landingAxis(int k, double T, double ts, double& vel, double& acc) const noexcept {
+  // z over the whole segment, arriving with the touchdown speed; x, y over xy_fraction_ of it
+  const double v1 = k == 2 ? -opt_.swing.touchdown_speed : 0.0;
+  const double Tk = k == 2 ? T : xy_fraction_ * T;
+  const double p0 = landing_start_[k], v0 = segment_velocity_[k], a0 = segment_acceleration_[k];
+  return opt_.swing.quintic ? quintic(p0, v0, a0, landing_target_[k], v1, Tk, ts, vel, acc)
+                            : cubic(p0, v0, landing_target_[k], v1, Tk, ts, vel, acc);
+}
+
+void WalkingBehavior::shapeLanding() noexcept {
+  // The landing segment runs from landing_start_ (with segment_velocity_, _acceleration_) to
+  // landing_target_. Ground under the foot that is higher than the landing point's own (an edge
+  // the foot steps down from, a riser it steps up onto) is an obstacle: the foot's lowest point
+  // must pass path_clearance above it (also horizontally: the foot's box is widened by as much).
+  // The largest xy fraction that clears is taken; where none does, the one that clears most.
+  xy_fraction_ = 1.0;
+  const double d = opt_.swing.path_clearance;
+  if (d < 0.0) return;
+  constexpr std::array<double, 4> kFractions{1.0, 0.85, 0.7, 0.55};
+  constexpr int kSamples = 16;
+  const double T = std::max(landing_end_ - segment_start_, 0.05), r = opt_.foot_radius, b = r + d;
+  const double z_land = terrain_->ground(landing_target_[0], landing_target_[1]);
+  double best = -std::numeric_limits<double>::infinity(), best_fraction = 1.0;
+  for (const double f : kFractions) {
+    xy_fraction_ = f;
+    double worst = std::numeric_limits<double>::infinity();
+    for (int i = 1; i < kSamples; ++i) {
+      const double ts = T * i / kSamples;
+      double v, a;
+      const double x = landingAxis(0, T, ts, v, a), y = landingAxis(1, T, ts, v, a), z = landingAxis(2, T, ts, v, a);
+      const double g = terrain_->maxGround(x - b, x + b, y - b, y + b);
+      if (g > z_land + d) worst = std::min(worst, z - r - g);
+    }
+    if (worst >= d) return;  // clears (or meets no obstacle) with this fraction
+    if (worst > best) { best = worst; best_fraction = f; }
+  }
+  xy_fraction_ = best_fraction;
+}
+
 void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
   const double t = time - phase_start_;
   swing.desired_velocity.setZero();
@@ -276,13 +316,11 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
     // with a small downward speed; after
     // the nominal time the foot keeps descending until the switch closes (late touchdown)
     // (from the re-plan's start with the reference's state there)
+    // (x, y over xy_fraction_ of it where the path must clear an edge: shapeLanding)
     const double T = std::max(landing_end_ - segment_start_, 0.05), ts = t - segment_start_;
     for (int k = 0; k < 3; ++k) {
       double v, a;
-      const double v1 = k == 2 ? -opt_.swing.touchdown_speed : 0.0;
-      const double p0 = landing_start_[k], v0 = segment_velocity_[k], a0 = segment_acceleration_[k];
-      swing.desired_position[k] = opt_.swing.quintic ? quintic(p0, v0, a0, landing_target_[k], v1, T, ts, v, a)
-                                                     : cubic(p0, v0, landing_target_[k], v1, T, ts, v, a);
+      swing.desired_position[k] = landingAxis(k, T, ts, v, a);
       swing.desired_velocity[k] = v;
       swing.desired_acceleration[k] = a;
     }
@@ -370,6 +408,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
           landing_end_ += early_;
           segment_velocity_ = swing.desired_velocity;
           segment_acceleration_ = swing.desired_acceleration;
+          shapeLanding();
           break;
         }
       }
@@ -390,6 +429,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
         segment_acceleration_ = sc.task(2).desired_acceleration;
         segment_start_ = t;
         planStep(time);
+        shapeLanding();
       }
       break;
     case WalkPhase::kLandTransition:
@@ -459,6 +499,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   telemetry_[39] = deficit;
   telemetry_[51] = state_->estimator().positionInnovation().head<2>().norm();
   telemetry_[52] = state_->estimator().velocityInnovation().head<2>().norm();
+  telemetry_[53] = xy_fraction_;
   telemetry_.segment<4>(40) = Eigen::Quaterniond(state_->estimator().gyroOnlyRotation()).coeffs();
   telemetry_.segment<4>(44) = Eigen::Quaterniond(state_->estimator().mocapOnlyRotation()).coeffs();
 }

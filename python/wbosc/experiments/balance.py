@@ -61,6 +61,7 @@ def swing_and_terrain_defaults(hume_cfg) -> dict:
     sw, tp = hume_cfg["swing"], hume_cfg["terrain_perception"]
     return {"swing_clearance": sw["clearance"], "swing_reach": sw["reach"], "swing_quintic": sw["quintic"],
             "early_landing_travel": sw.get("early_landing_travel", -1.0),
+            "path_clearance": sw.get("path_clearance", -1.0),
             "com_spacing": tp["com_spacing"], "edge_height": tp["edge_height"], "edge_keepout": tp["edge_keepout"]}
 
 
@@ -112,6 +113,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     sw.lift_height = params["lift_height"]
     sw.clearance, sw.reach, sw.quintic = sg["swing_clearance"], sg["swing_reach"], bool(sg["swing_quintic"])
     sw.early_landing_travel = sg["early_landing_travel"]
+    sw.path_clearance = sg["path_clearance"]
     to = o.terrain_options
     to.com_spacing, to.edge_height, to.edge_keepout = sg["com_spacing"], sg["edge_height"], sg["edge_keepout"]
     if height_map is not None:

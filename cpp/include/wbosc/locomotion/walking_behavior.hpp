@@ -76,6 +76,12 @@ struct SwingOptions {
   // not at the end of the lifting (the nominal switch time is kept): the foot has the rest of the
   // lifting as well to travel. < 0: off.
   double early_landing_travel = -1.0;
+  // m: (not in the paper) the landing path clears the perceived ground: where the swing foot,
+  // moving along x, y and z together, would pass closer than this above ground higher than its
+  // landing point (an edge it steps down from or up onto), the horizontal motion leads: it ends
+  // at 85, 70 or 55 % of the landing (the first that clears; else the one that clears most) while
+  // z keeps the whole landing. Checked when a landing segment starts (16 samples). < 0: off.
+  double path_clearance = -1.0;
 };
 
 // the phase-space planner and what it is given
@@ -126,7 +132,7 @@ class WalkingBehavior : public RobotSoftware {
   void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept override;
   void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
-  static constexpr int kTelemetry = 53;
+  static constexpr int kTelemetry = 54;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   int steps() const { return steps_; }
@@ -137,6 +143,9 @@ class WalkingBehavior : public RobotSoftware {
   void enter(WalkPhase phase, double time) noexcept;
   void swingReference(double time, Task& swing) noexcept;
   void planStep(double time) noexcept;
+  void shapeLanding() noexcept;           // the landing segment's xy_fraction_ (path_clearance)
+  // the landing segment's reference along axis k, ts s into a segment of T s
+  double landingAxis(int k, double T, double ts, double& vel, double& acc) const noexcept;
   bool disturbed(double time) noexcept;  // the CoM velocity has left the last plan's prediction
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
@@ -154,6 +163,7 @@ class WalkingBehavior : public RobotSoftware {
   // the landing polynomial's start (s after the landing began) and state there (re-plans move it)
   double segment_start_ = 0.0;
   double early_ = 0.0;                // s of the lifting the landing took over (early_landing_travel)
+  double xy_fraction_ = 1.0;          // of the landing segment over which x, y move (path_clearance)
   Eigen::Vector3d segment_velocity_ = Eigen::Vector3d::Zero(), segment_acceleration_ = Eigen::Vector3d::Zero();
   int landed_foot_ = -1;
   bool swing_left_ = false, planned_ = false, released_ = false, started_ = false;
