@@ -254,3 +254,33 @@ def test_the_landing_path_clears_the_edges_it_passes():
             assert (log["robot_swing_xy_fraction"] < 1.0).any()
     assert clearance[0.02] >= 0.015, clearance
     assert clearance[-1.0] < 0.015, clearance
+
+
+def test_a_foot_lifting_beside_a_riser_moves_away_from_it():
+    """[swing] path_clearance also shapes the lifting: a foot lifting off closer than its radius
+    plus 2 cm to higher ground (here a 4 cm step just behind both feet at the start, which the
+    robot walks away from) moves away from it while it rises. Ideal world, each foot's first
+    lifting: with it, the sphere's gap to the riser never shrinks below its lift-off value and is
+    at least 1 cm once the foot is above the step; without, the leg's own swing takes the foot
+    back against the riser's face (gap below 2 mm; measured -0.3 mm, against 1.2-1.6 cm with it)."""
+    r = hume().metadata["foot_sphere_radius"]
+    end, rise = -0.006, 0.04  # the feet stand at x = 0.008-0.011 when they first lift
+    gaps = {}
+    for pc in (balance.parameters("terrain")["path_clearance"], -1.0):
+        params = dict(balance.terrain_params("platform"), path_clearance=pc)
+        params["world_terrain"] = dict(params["world_terrain"], platform_start=-1.0, platform_length=1.0 + end,
+                                       platform_height=rise)
+        log, timing, fell, steps = balance.simulate("ideal", duration=3.0, params=params)
+        assert not fell
+        fp, phase, left = log["foot_position"], log["robot_phase"], log["robot_swing_left"] > 0.5
+        for k in range(2):
+            idx = np.nonzero((phase == 3) & (left == (k == 0)))[0]
+            first = idx[: np.argmax(np.diff(idx) > 1) + 1]  # the first lifting of this foot
+            x, z = fp[first, 3 * k], fp[first, 3 * k + 2]
+            gap = x - r - end
+            assert 0.0 < gap[0] < 0.02  # it lifts off beside the riser
+            gaps[pc, k] = (gap[0], gap[z < rise + r].min(), gap[z >= rise + r].min() if (z >= rise + r).any() else gap[-1])
+    for k in range(2):
+        lift_off, low, above = gaps[0.02, k]
+        assert low >= lift_off - 1e-3 and above >= 0.01, gaps
+        assert gaps[-1.0, k][1] < 0.002, gaps

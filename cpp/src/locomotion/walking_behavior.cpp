@@ -134,6 +134,7 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
         const double r = opt_.swing.reach, x = lift_start_[0], y = lift_start_[1];
         lift_clearance_ = std::max(0.0, terrain_->maxGround(x - r, x + r, y - 0.05, y + 0.05) - terrain_->ground(x, y));
       }
+      shapeLifting();
       WboscController& c = swing_left_ ? *single_right_ : *single_left_;
       c.resetIntegrals();
       break;
@@ -291,6 +292,31 @@ void WalkingBehavior::shapeLanding() noexcept {
   xy_fraction_ = best_fraction;
 }
 
+void WalkingBehavior::shapeLifting() noexcept {
+  // Ground higher than the lift-off ground by more than d within r + d of the foot's centre along
+  // x or y (a riser beside the foot: the sphere would rub up its face) moves the rising foot away
+  // from it until its sphere is d clear: the nearest such ground on each side, at 2 mm steps.
+  lift_shift_.setZero();
+  const double d = opt_.swing.path_clearance;
+  if (d < 0.0) return;
+  const double r = opt_.foot_radius, reach = r + d, x = lift_start_[0], y = lift_start_[1];
+  const double z0 = terrain_->ground(x, y) + d;
+  constexpr int kSteps = 16;
+  auto nearest = [&](int axis, double sign) {  // distance to the nearest wall on that side (reach: none)
+    for (int i = 0; i <= kSteps; ++i) {
+      const double a = sign * reach * i / kSteps;
+      const double g = axis == 0 ? terrain_->maxGround(x + a, x + a, y - r, y + r) : terrain_->maxGround(x - r, x + r, y + a, y + a);
+      if (g > z0) return reach * i / kSteps;
+    }
+    return reach;
+  };
+  for (int axis = 0; axis < 2; ++axis) {
+    const double back = nearest(axis, -1.0), front = nearest(axis, 1.0);
+    if (back < reach && front >= reach) lift_shift_[axis] = reach - back;    // only one side: away from it
+    if (front < reach && back >= reach) lift_shift_[axis] = -(reach - front);
+  }
+}
+
 void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
   const double t = time - phase_start_;
   swing.desired_velocity.setZero();
@@ -300,6 +326,14 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
   } else if (phase_ == WalkPhase::kLifting) {
     const double T = opt_.timing.lifting, s = std::clamp(t / T, 0.0, 1.0);
     swing.desired_position = lift_start_;
+    // away from a riser beside the lift-off point over the first half of the lifting (shapeLifting)
+    if (lift_shift_.squaredNorm() > 0.0) {
+      double v, a;
+      const double q = quintic(0.0, 0.0, 0.0, 1.0, 0.0, 0.5 * T, t, v, a);
+      swing.desired_position.head<2>() += q * lift_shift_;
+      swing.desired_velocity.head<2>() = v * lift_shift_;
+      swing.desired_acceleration.head<2>() = a * lift_shift_;
+    }
     // at least lift_height above the lift-off ground and clearance above the highest ground within reach
     const double H = std::max(opt_.swing.lift_height, lift_clearance_ + opt_.swing.clearance);
     if (opt_.swing.quintic) {

@@ -80,7 +80,10 @@ struct SwingOptions {
   // moving along x, y and z together, would pass closer than this above ground higher than its
   // landing point (an edge it steps down from or up onto), the horizontal motion leads: it ends
   // at 85, 70 or 55 % of the landing (the first that clears; else the one that clears most) while
-  // z keeps the whole landing. Checked when a landing segment starts (16 samples). < 0: off.
+  // z keeps the whole landing. Checked when a landing segment starts (16 samples). The lifting
+  // clears by as much sideways: a foot lifting off closer than this (plus its radius) to ground
+  // higher than its own (the riser it stands beside) moves away from it over the first half of
+  // the lifting while it rises. < 0: off.
   double path_clearance = -1.0;
 };
 
@@ -144,6 +147,7 @@ class WalkingBehavior : public RobotSoftware {
   void swingReference(double time, Task& swing) noexcept;
   void planStep(double time) noexcept;
   void shapeLanding() noexcept;           // the landing segment's xy_fraction_ (path_clearance)
+  void shapeLifting() noexcept;           // lift_shift_: away from a riser beside the lift-off point
   // the landing segment's reference along axis k, ts s into a segment of T s
   double landingAxis(int k, double T, double ts, double& vel, double& acc) const noexcept;
   bool disturbed(double time) noexcept;  // the CoM velocity has left the last plan's prediction
@@ -164,6 +168,7 @@ class WalkingBehavior : public RobotSoftware {
   double segment_start_ = 0.0;
   double early_ = 0.0;                // s of the lifting the landing took over (early_landing_travel)
   double xy_fraction_ = 1.0;          // of the landing segment over which x, y move (path_clearance)
+  Eigen::Vector2d lift_shift_ = Eigen::Vector2d::Zero();  // m: the lifting's sideways move (path_clearance)
   Eigen::Vector3d segment_velocity_ = Eigen::Vector3d::Zero(), segment_acceleration_ = Eigen::Vector3d::Zero();
   int landed_foot_ = -1;
   bool swing_left_ = false, planned_ = false, released_ = false, started_ = false;
