@@ -209,15 +209,23 @@ def test_a_sideways_recovery_may_step_wide():
     """After a push toward the side of the foot that has just landed, the other foot can only land
     beside it (no crossing), and the steps after have to go wide. The reach box's bound on the
     distance from the stance foot was 0.55 m; it is the feet's distance with both legs abducted
-    0.3 rad now (0.8 m, config/hume.toml), and `push-5` recovers 91.0 % against 86.2 % (19 pushes
-    rescued, none lost; both with the landing at the lifting's end, which a wide step no longer
-    waits for: the next test). Four of those pushes, in four directions, with the landing at the
-    lifting's end: at least three keep stepping for the campaign's 7.5 s with 0.8 m, at most one
-    with 0.55 m."""
-    cases = [(76, 151.27, 3.2146), (292, 131.62, 3.2379), (227, 58.49, 3.3271), (158, 301.01, 3.0332)]
-    wide = [_push_5(*c, {"early_landing_travel": -1.0})[1] for c in cases]
-    narrow = [_push_5(*c, {"early_landing_travel": -1.0, "max_foot_separation": 0.55})[1] for c in cases]
-    assert sum(wide) >= 3, wide
+    0.3 rad now (0.8 m, config/hume.toml); what that buys over random pushes is a rate
+    (`push-5`, docs/experiments.md). Here the ideal world (no noise stream to be lucky with),
+    10 N s leftward pushes in the left leg's landing, with the landing at the lifting's end:
+    at least four of five keep stepping for 6 s with 0.8 m (all five when this was written), at
+    most one with 0.55 m (none)."""
+    import numpy as np
+    from wbosc.experiments import balance
+
+    def kept_stepping(direction_deg, start, params):
+        a = np.radians(direction_deg)
+        push = [{"start": start, "duration": 0.1, "force": [100.0 * np.cos(a), 100.0 * np.sin(a), 0.0]}]
+        return not balance.simulate("ideal", duration=6.0, params=params, pushes=push)[2]
+
+    cases = [(90.0, 3.18), (90.0, 3.21), (90.0, 3.24), (60.0, 3.18), (120.0, 3.18)]
+    wide = [kept_stepping(*c, {"early_landing_travel": -1.0}) for c in cases]
+    narrow = [kept_stepping(*c, {"early_landing_travel": -1.0, "max_foot_separation": 0.55}) for c in cases]
+    assert sum(wide) >= 4, wide
     assert sum(narrow) <= 1, narrow
 
 
