@@ -193,15 +193,15 @@ def test_no_re_plan_while_the_odometry_and_the_motion_capture_disagree():
     assert sum(checked) <= 1, checked
 
 
-def _push_5(seed, direction_deg, start, params):
-    """One `push-5` run (a 0.1 s push of 5 N s, the campaign's 7.5 s): the log and whether it kept
-    stepping."""
+def _ideal_push(impulse, direction_deg, start, params):
+    """A 0.1 s push of `impulse` N s in the ideal world (no noise stream to be lucky with), 6 s:
+    the log and whether it kept stepping."""
     import numpy as np
     from wbosc.experiments import balance
 
-    a = np.radians(direction_deg)
-    push = [{"start": start, "duration": 0.1, "force": [50.0 * np.cos(a), 50.0 * np.sin(a), 0.0]}]
-    log, _, fell, _ = balance.simulate("realistic", seed=seed, duration=7.5, params=params, pushes=push)
+    a, f = np.radians(direction_deg), impulse / 0.1
+    push = [{"start": start, "duration": 0.1, "force": [f * np.cos(a), f * np.sin(a), 0.0]}]
+    log, _, fell, _ = balance.simulate("ideal", duration=6.0, params=params, pushes=push)
     return log, not fell
 
 
@@ -210,21 +210,12 @@ def test_a_sideways_recovery_may_step_wide():
     beside it (no crossing), and the steps after have to go wide. The reach box's bound on the
     distance from the stance foot was 0.55 m; it is the feet's distance with both legs abducted
     0.3 rad now (0.8 m, config/hume.toml); what that buys over random pushes is a rate
-    (`push-5`, docs/experiments.md). Here the ideal world (no noise stream to be lucky with),
-    10 N s leftward pushes in the left leg's landing, with the landing at the lifting's end:
-    at least four of five keep stepping for 6 s with 0.8 m (all five when this was written), at
-    most one with 0.55 m (none)."""
-    import numpy as np
-    from wbosc.experiments import balance
-
-    def kept_stepping(direction_deg, start, params):
-        a = np.radians(direction_deg)
-        push = [{"start": start, "duration": 0.1, "force": [100.0 * np.cos(a), 100.0 * np.sin(a), 0.0]}]
-        return not balance.simulate("ideal", duration=6.0, params=params, pushes=push)[2]
-
+    (`push-5`, docs/experiments.md). Here 10 N s leftward pushes in the left leg's landing, with
+    the landing at the lifting's end: at least four of five keep stepping with 0.8 m (all five
+    when this was written), at most one with 0.55 m (none)."""
     cases = [(90.0, 3.18), (90.0, 3.21), (90.0, 3.24), (60.0, 3.18), (120.0, 3.18)]
-    wide = [kept_stepping(*c, {"early_landing_travel": -1.0}) for c in cases]
-    narrow = [kept_stepping(*c, {"early_landing_travel": -1.0, "max_foot_separation": 0.55}) for c in cases]
+    wide = [_ideal_push(10.0, *c, {"early_landing_travel": -1.0})[1] for c in cases]
+    narrow = [_ideal_push(10.0, *c, {"early_landing_travel": -1.0, "max_foot_separation": 0.55})[1] for c in cases]
     assert sum(wide) >= 4, wide
     assert sum(narrow) <= 1, narrow
 
@@ -243,18 +234,19 @@ def test_a_wide_recovery_step_starts_its_landing_when_it_is_planned():
     that from the lift-off point starts its landing when it is planned, at 70 % of the lifting,
     not at the lifting's end, so the foot has 0.04 s more for the way; the nominal switch time
     stays. Undisturbed steps never travel that far (at most 0.10 m in the realistic world), and
-    they keep the whole lifting. `push-5` recovers 93.5 % against 91.0 % (12 pushes rescued, 2
-    lost). Four of the rescued pushes: at least three keep stepping with it, at most one without."""
+    they keep the whole lifting. Over random pushes it is a rate (`push-5`, docs/experiments.md);
+    here five 11 N s leftward pushes at 3.15-3.21 s (ideal world): at least four
+    keep stepping with it (all five when this was written), at most one without (none)."""
     from wbosc.experiments import balance
 
     lifting = balance._hume_cfg()["planner"]["lifting"]
     log, _, fell, _ = balance.simulate("realistic", seed=3, duration=6.0)
     assert not fell and min(_lifting_durations(log)) > lifting - 0.002
 
-    cases = [(86, 296.13, 3.0331), (142, 89.17, 3.3622), (177, 135.51, 3.2144), (367, 42.84, 3.2089)]
-    early = [_push_5(*c, {}) for c in cases]
-    late = [_push_5(*c, {"early_landing_travel": -1.0})[1] for c in cases]
+    cases = [(90.0, 3.15), (90.0, 3.18), (90.0, 3.21), (60.0, 3.15), (120.0, 3.15)]
+    early = [_ideal_push(11.0, *c, {}) for c in cases]
+    late = [_ideal_push(11.0, *c, {"early_landing_travel": -1.0})[1] for c in cases]
     # the wide steps took the landing early: a lifting cut short by about the 30 % after the plan
     assert all(min(_lifting_durations(log)) < 0.75 * lifting for log, _ in early)
-    assert sum(ok for _, ok in early) >= 3, [ok for _, ok in early]
+    assert sum(ok for _, ok in early) >= 4, [ok for _, ok in early]
     assert sum(late) <= 1, late
