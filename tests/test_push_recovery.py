@@ -65,10 +65,13 @@ def _plan_samples(log):
 
 
 def _plans(log):
-    """(time, footstep x, y, swing_left) of every plan, in order."""
-    pt = log["robot_plan_time"]
+    """(time, footstep x, y, swing_left) of every plan, in order, but the lift-off plans
+    (`plan_at_liftoff`: made as the lifting starts, in the lift transition's last tick)."""
+    import numpy as np
+
+    pt, phase, t = log["robot_plan_time"], log["robot_phase"], log["time"][:, 0]
     return [(pt[i], log["robot_plan_foot_x"][i], log["robot_plan_foot_y"][i], log["robot_swing_left"][i])
-            for i in _plan_samples(log)]
+            for i in _plan_samples(log) if phase[max(int(np.searchsorted(t, pt[i])) - 1, 0)] != 2]
 
 
 def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
@@ -250,3 +253,79 @@ def test_a_wide_recovery_step_starts_its_landing_when_it_is_planned():
     assert all(min(_lifting_durations(log)) < 0.75 * lifting for log, _ in early)
     assert sum(ok for _, ok in early) >= 4, [ok for _, ok in early]
     assert sum(late) <= 1, late
+
+
+def _restep_decisions(log):
+    """At each end of a landing transition: the time, the lateral capture point's offset outward
+    of the foot that has just landed (from the true state, ω from the CoM's height above the
+    foot), and whether that foot steps again."""
+    import numpy as np
+    from wbosc.models import hume
+
+    r = hume().metadata["foot_sphere_radius"]
+    ph, left = log["robot_phase"], log["robot_swing_left"] > 0.5
+    com, v, fp = log["com_position"], log["com_velocity"], log["foot_position"]
+    out = []
+    for i in np.nonzero((ph[1:] == 1) & (ph[:-1] == 5))[0] + 1:
+        j, k = i - 1, (0 if left[i - 1] else 1)
+        foot = fp[j, 3 * k:3 * k + 3]
+        w = np.sqrt(9.81 / (com[j, 2] - foot[2] + r))
+        d = (1.0 if k == 0 else -1.0) * (com[j, 1] + v[j, 1] / w - foot[1])
+        out.append((log["time"][i, 0], d, bool(left[i] == left[i - 1])))
+    return out
+
+
+def test_the_foot_that_has_just_landed_steps_again_when_the_capture_point_is_outside_it():
+    """`restep_margin` (config/hume.toml): when the lateral capture point lies outside the foot
+    that has just landed by more than the margin, that foot steps again; the other could only
+    land beside it. This checks the rule, in the ideal world (the robot plans from the true
+    state, so the log shows what it decided on) after a 14 N s leftward push: every decision
+    follows it (where the offset is not within 3 mm of the margin) and the landed foot does step
+    again (the offset is 8 cm there). What it buys is a rate (`push-5`, docs/experiments.md: the
+    realistic world's narrow steps need it, the ideal world's wide ones rarely meet it).
+    Undisturbed stepping never comes near it (the capture point stays 1.9 cm or more inside the
+    landed foot in the realistic world, 10 cm in the ideal one), so undisturbed runs are the
+    same to the last digit with it on and off."""
+    import numpy as np
+    from wbosc.experiments import balance
+
+    margin = balance.parameters()["restep_margin"]
+    assert margin >= 0.0  # on by default
+    push = [{"start": 3.27, "duration": 0.1, "force": [0.0, 140.0, 0.0]}]
+    log, _, fell, _ = balance.simulate("ideal", duration=6.0, pushes=push)
+    decisions = _restep_decisions(log)
+    assert any(again and d > margin + 0.03 for _, d, again in decisions), decisions
+    assert all(again == (d > margin) for _, d, again in decisions if abs(d - margin) > 0.003), decisions
+    for preset in ("ideal", "realistic"):
+        on = balance.simulate(preset, seed=1, duration=8.0)[0]
+        off = balance.simulate(preset, seed=1, duration=8.0, params={"restep_margin": -1.0})[0]
+        assert all(np.array_equal(on[k], off[k]) for k in on), preset
+
+
+def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
+    """`plan_at_liftoff` (config/hume.toml [swing]): the step is also planned when the lifting
+    starts, and where that plan is wider than `early_landing_travel` the foot moves toward it as it
+    rises, before the nominal plan at 70 % of the lifting. Ideal world, an 11 N s leftward push:
+    undisturbed liftings before it rise in place (within 5 mm), the recovery steps after it have
+    moved 5 cm or more sideways by the nominal plan (10-17 cm when this was written); with it off
+    no lifting moves more than 1 cm there."""
+    import numpy as np
+    from wbosc.experiments import balance
+
+    lifting = balance._hume_cfg()["planner"]["lifting"]
+    push = [{"start": 3.15, "duration": 0.1, "force": [0.0, 110.0, 0.0]}]
+    moved = {}
+    for on in (True, False):
+        log, _, fell, _ = balance.simulate("ideal", duration=6.0, pushes=push, params={"plan_at_liftoff": on})
+        assert not fell
+        t, ph, left, fp = log["time"][:, 0], log["robot_phase"], log["robot_swing_left"] > 0.5, log["foot_position"]
+        starts = np.nonzero((ph[1:] == 3) & (ph[:-1] != 3))[0] + 1
+        rows = []
+        for i in starts:
+            k = 0 if left[i] else 1
+            j = np.searchsorted(t, t[i] + 0.7 * lifting) - 1  # the nominal plan's time
+            rows.append((t[i], abs(fp[j, 3 * k + 1] - fp[i, 3 * k + 1])))
+        moved[on] = rows
+    assert all(m < 0.005 for ti, m in moved[True] if ti < 3.15), moved[True]
+    assert max(m for ti, m in moved[True] if ti > 3.15) >= 0.05, moved[True]
+    assert max(m for _, m in moved[False]) < 0.01, moved[False]

@@ -351,12 +351,12 @@ void bindSim(nb::module_& mod) {
   nb::class_<wbosc::WalkingTiming> wt(mod, "WalkingTiming");
   wt.def(nb::init<>());
 #define F(name) wt.def_rw(#name, &wbosc::WalkingTiming::name);
-  F(transition) F(lifting) F(landing) F(dual_support) F(max_late) F(plan_fraction) F(replan_velocity_error) F(replan_period) F(replan_until) F(replan_consistency) F(release_time)
+  F(transition) F(lifting) F(landing) F(dual_support) F(max_late) F(plan_fraction) F(replan_velocity_error) F(replan_period) F(replan_until) F(replan_consistency) F(restep_margin) F(release_time)
 #undef F
   nb::class_<wbosc::SwingOptions> sw(mod, "SwingOptions");
   sw.def(nb::init<>());
 #define F(name) sw.def_rw(#name, &wbosc::SwingOptions::name);
-  F(lift_height) F(clearance) F(reach) F(touchdown_speed) F(quintic) F(early_landing_travel) F(path_clearance)
+  F(lift_height) F(clearance) F(reach) F(touchdown_speed) F(quintic) F(early_landing_travel) F(plan_at_liftoff) F(path_clearance)
 #undef F
   nb::class_<wbosc::StepPlanningOptions> sp(mod, "StepPlanningOptions");
   sp.def(nb::init<>());

@@ -142,6 +142,16 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
     case WalkPhase::kLifting:
       planned_ = false;
       early_ = 0.0;
+      leading_ = false;
+      if (opt_.swing.plan_at_liftoff && opt_.swing.early_landing_travel >= 0.0) {
+        // a push's recovery step is known now: where it is already wide, the foot leads toward it
+        planStep(time);
+        planned_ = false;  // the nominal plan at plan_fraction still runs
+        if (std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel) {
+          leading_ = true;
+          lift_lead_ = landing_target_.head<2>() - lift_start_.head<2>() - lift_shift_;
+        }
+      }
       break;
     case WalkPhase::kLanding: {
       WboscController& c = swing_left_ ? *single_right_ : *single_left_;
@@ -194,6 +204,15 @@ bool WalkingBehavior::disturbed(double time) noexcept {
   const PipState predicted = pip_->integrate(plan_state_, plan_pivot_[0], plan_pivot_[1], plan_pivot_[2], time - last_plan_);
   const Eigen::Vector3d v = model_->comVelocity();
   return std::hypot(v[0] - predicted.dx, v[1] - predicted.dy) > opt_.timing.replan_velocity_error;
+}
+
+bool WalkingBehavior::restep() const noexcept {
+  if (opt_.timing.restep_margin < 0.0) return false;
+  const Eigen::Vector3d c = model_->comPosition(), v = model_->comVelocity();
+  const Eigen::Vector3d foot = model_->framePosition(swingFootFrame());  // the foot that has just landed
+  const double h = std::max(c[2] - (foot[2] - opt_.foot_radius), 0.3);
+  const double side = swing_left_ ? 1.0 : -1.0;  // outward of that foot
+  return side * (c[1] + v[1] / std::sqrt(9.81 / h) - foot[1]) > opt_.timing.restep_margin;
 }
 
 void WalkingBehavior::planStep(double time) noexcept {
@@ -334,6 +353,14 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
       swing.desired_velocity.head<2>() = v * lift_shift_;
       swing.desired_acceleration.head<2>() = a * lift_shift_;
     }
+    // toward a wide step's lift-off plan, over the whole swing (plan_at_liftoff)
+    if (leading_) {
+      double v, a;
+      const double q = quintic(0.0, 0.0, 0.0, 1.0, 0.0, T + opt_.timing.landing, t, v, a);
+      swing.desired_position.head<2>() += q * lift_lead_;
+      swing.desired_velocity.head<2>() += v * lift_lead_;
+      swing.desired_acceleration.head<2>() += a * lift_lead_;
+    }
     // at least lift_height above the lift-off ground and clearance above the highest ground within reach
     const double H = std::max(opt_.swing.lift_height, lift_clearance_ + opt_.swing.clearance);
     if (opt_.swing.quintic) {
@@ -433,7 +460,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
       if (!planned_ && t >= opt_.timing.plan_fraction * opt_.timing.lifting) {
         planStep(time);
         if (opt_.swing.early_landing_travel >= 0.0 && t < opt_.timing.lifting &&
-            std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel) {
+            (leading_ || std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel)) {
           // a wide step: the landing polynomial starts now, from the lifting reference's state
           Task& swing = (swing_left_ ? *single_right_ : *single_left_).task(2);
           swingReference(time, swing);
@@ -469,7 +496,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
     case WalkPhase::kLandTransition:
       if (t >= opt_.timing.transition) {
         ++steps_;
-        swing_left_ = !swing_left_;
+        if (!restep()) swing_left_ = !swing_left_;
         enter(WalkPhase::kDual, time);
       }
       break;

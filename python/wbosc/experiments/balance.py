@@ -61,6 +61,7 @@ def swing_and_terrain_defaults(hume_cfg) -> dict:
     sw, tp = hume_cfg["swing"], hume_cfg["terrain_perception"]
     return {"swing_clearance": sw["clearance"], "swing_reach": sw["reach"], "swing_quintic": sw["quintic"],
             "early_landing_travel": sw.get("early_landing_travel", -1.0),
+            "plan_at_liftoff": sw.get("plan_at_liftoff", False),
             "path_clearance": sw.get("path_clearance", -1.0),
             "com_spacing": tp["com_spacing"], "edge_height": tp["edge_height"], "edge_keepout": tp["edge_keepout"]}
 
@@ -84,6 +85,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     tm.replan_velocity_error = params.get("replan_velocity_error", pl.get("replan_velocity_error", 0.0))
     tm.replan_until = params.get("replan_until", pl.get("replan_until", 0.06))
     tm.replan_consistency = params.get("replan_consistency", pl.get("replan_consistency", 0.0))
+    tm.restep_margin = params.get("restep_margin", pl.get("restep_margin", -1.0))
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
@@ -100,6 +102,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     pp.max_extension = params.get("max_extension", pl.get("max_extension", 0.1))
     pp.goal_x, pp.goal_y = params["goal"]
     pp.max_goal_bias = params.get("max_goal_bias", pl.get("max_goal_bias", 0.05))
+    pp.min_step_y = params.get("min_step_y", pl.get("min_step_y", 0.05))
     pp.max_step_y = params.get("max_step_y", pl.get("max_step_y", 0.40))
     pp.max_foot_separation = params.get("max_foot_separation", pl.get("max_foot_separation", 0.8))
     pp.step_period = pl["transition"] * 2 + pl["lifting"] + pl["landing"] + pl["dual_support"]
@@ -113,6 +116,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     sw.lift_height = params["lift_height"]
     sw.clearance, sw.reach, sw.quintic = sg["swing_clearance"], sg["swing_reach"], bool(sg["swing_quintic"])
     sw.early_landing_travel = sg["early_landing_travel"]
+    sw.plan_at_liftoff = bool(sg["plan_at_liftoff"])
     sw.path_clearance = sg["path_clearance"]
     to = o.terrain_options
     to.com_spacing, to.edge_height, to.edge_keepout = sg["com_spacing"], sg["edge_height"], sg["edge_keepout"]
@@ -260,8 +264,9 @@ def parameters(mode: str = "balance") -> dict:
          "min_landing_time": pl.get("min_landing_time", 0.08), "replan_velocity_error": pl.get("replan_velocity_error", 0.0),
          "replan_until": pl.get("replan_until", 0.06),
          "replan_consistency": pl.get("replan_consistency", 0.0),
+         "restep_margin": pl.get("restep_margin", -1.0),
          "min_switch_velocity": pl.get("min_switch_velocity", 0.0), "max_extension": pl.get("max_extension", 0.1),
-         "max_step_y": pl.get("max_step_y", 0.40),
+         "min_step_y": pl.get("min_step_y", 0.05), "max_step_y": pl.get("max_step_y", 0.40),
          "max_foot_separation": pl.get("max_foot_separation", 0.8),
          "pivot_at_footstep": pl.get("pivot_at_footstep", True)}
     p.update(swing_and_terrain_defaults(hc))

@@ -55,6 +55,12 @@ struct WalkingTiming {
   // 0 (or below): no check; nor with estimator.use_truth_state. Between motion-capture frames
   // (and through a dropout or an outage) the check uses the last frame's value.
   double replan_consistency = 0.0;
+  // m (not in the paper): at the end of the landing transition, when the lateral capture point
+  // y + ẏ/ω (ω = √(g/h), h the CoM's height above the foot) lies outside the foot that has just
+  // landed by more than this, the same foot steps again instead of the other (which could only
+  // land beside it: no crossing). Undisturbed realistic stepping keeps it 1.9 cm or more inside
+  // (docs/experiments.md). < 0: off, the feet alternate (the paper).
+  double restep_margin = -1.0;
   double release_time = 0.3;          // the robot takes its first step after this time
 };
 
@@ -76,6 +82,12 @@ struct SwingOptions {
   // not at the end of the lifting (the nominal switch time is kept): the foot has the rest of the
   // lifting as well to travel. < 0: off.
   double early_landing_travel = -1.0;
+  // (not in the paper; with early_landing_travel) the step is also planned when the lifting starts;
+  // where that plan is already wider than early_landing_travel (a push's recovery step), x and y
+  // move toward it while the foot rises, over the whole swing, and the nominal plan at
+  // plan_fraction starts the landing from there. Undisturbed steps are never that wide and rise
+  // as before.
+  bool plan_at_liftoff = false;
   // m: (not in the paper) the landing path clears the perceived ground: where the swing foot,
   // moving along x, y and z together, would pass closer than this above ground higher than its
   // landing point (an edge it steps down from or up onto), the horizontal motion leads: it ends
@@ -151,6 +163,7 @@ class WalkingBehavior : public RobotSoftware {
   // the landing segment's reference along axis k, ts s into a segment of T s
   double landingAxis(int k, double T, double ts, double& vel, double& acc) const noexcept;
   bool disturbed(double time) noexcept;  // the CoM velocity has left the last plan's prediction
+  bool restep() const noexcept;          // the capture point is outside the foot that has just landed
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
 
@@ -169,6 +182,8 @@ class WalkingBehavior : public RobotSoftware {
   double early_ = 0.0;                // s of the lifting the landing took over (early_landing_travel)
   double xy_fraction_ = 1.0;          // of the landing segment over which x, y move (path_clearance)
   Eigen::Vector2d lift_shift_ = Eigen::Vector2d::Zero();  // m: the lifting's sideways move (path_clearance)
+  Eigen::Vector2d lift_lead_ = Eigen::Vector2d::Zero();   // m: toward a wide step's lift-off plan (plan_at_liftoff)
+  bool leading_ = false;
   Eigen::Vector3d segment_velocity_ = Eigen::Vector3d::Zero(), segment_acceleration_ = Eigen::Vector3d::Zero();
   int landed_foot_ = -1;
   bool swing_left_ = false, planned_ = false, released_ = false, started_ = false;
