@@ -3,6 +3,7 @@ interruptions that lose nothing and duplicate nothing, the report, and bad input
 import json
 import os
 import pathlib
+import secrets
 import shutil
 import signal
 import socket
@@ -253,7 +254,10 @@ def _free_port():
 def ray_cluster(tmp_path):
     """A Ray head on the loopback interface only, stopped after the test (shared/ray-loopback.md)."""
     ray_bin = pathlib.Path(sys.executable).parent / "ray"
-    env = dict(os.environ, RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0", RAY_AUTH_MODE="token")
+    # token authentication (Ray >= 2.60) with this test's own token: nothing read from or written
+    # to ~/.ray, so the test does not depend on what an earlier Ray session left there
+    env = dict(os.environ, RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0", RAY_AUTH_MODE="token",
+               RAY_AUTH_TOKEN=secrets.token_hex(32))
     port = _free_port()
     start = subprocess.run([ray_bin, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}",
                             "--include-dashboard=false", "--num-cpus=2", "--disable-usage-stats"],
