@@ -308,7 +308,7 @@ def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
     rises, before the nominal plan at 70 % of the lifting. Ideal world, an 11 N s leftward push:
     undisturbed liftings before it rise in place (within 5 mm), the recovery steps after it have
     moved 5 cm or more sideways by the nominal plan (10-17 cm when this was written); with it off
-    no lifting moves more than 1 cm there."""
+    no lifting moves more than 1 cm there. Undisturbed, nothing changes."""
     import numpy as np
     from wbosc.experiments import balance
 
@@ -329,3 +329,9 @@ def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
     assert all(m < 0.005 for ti, m in moved[True] if ti < 3.15), moved[True]
     assert max(m for ti, m in moved[True] if ti > 3.15) >= 0.05, moved[True]
     assert max(m for _, m in moved[False]) < 0.01, moved[False]
+    # undisturbed, the lift-off plans change nothing the robot does, nor the one-step prediction
+    # error (which leaves them out: the nominal plan replaces them)
+    runs = [balance.simulate("realistic", seed=1, duration=6.0, params={"plan_at_liftoff": on}) for on in (True, False)]
+    assert np.array_equal(runs[0][0]["qpos"], runs[1][0]["qpos"])
+    errors = [balance.metrics_from_log(*r)["planner_prediction_error_rms_m"] for r in runs]
+    assert errors[0] == errors[1], errors

@@ -175,13 +175,17 @@ def _hume_cfg():
 
 
 def step_events(log):
-    """Touchdown times and the plans that predicted them."""
+    """Touchdown times and the plans that predicted them: the nominal plans and the re-plans, not
+    the lift-off plans (`plan_at_liftoff`, made as the lifting starts: the log sample before them
+    is in the lift transition), which the nominal plan replaces."""
     t = log["time"][:, 0]
     td = np.unique(log["robot_touchdown_time"][log["robot_touchdown_time"] > 0])
     plans = []
-    pt = log["robot_plan_time"]
+    pt, phase = log["robot_plan_time"], log["robot_phase"]
     change = np.nonzero(np.diff(pt) != 0)[0] + 1
     for i in change:
+        if phase[max(int(np.searchsorted(t, pt[i])) - 1, 0)] == 2:
+            continue
         plans.append({"time": pt[i], "switch": (log["robot_plan_switch_x"][i], log["robot_plan_switch_y"][i])})
     return t, td, plans
 
