@@ -57,21 +57,14 @@ def test_pushes_below_3_3_newton_seconds_are_recovered(tmp_path):
     assert recovered >= 53, failed
 
 
-def _plan_samples(log):
-    """Log sample indices at which a new plan shows."""
-    import numpy as np
-
-    return np.nonzero(np.diff(log["robot_plan_time"]) != 0)[0] + 1
-
-
 def _plans(log):
-    """(time, footstep x, y, swing_left) of every plan, in order, but the lift-off plans
-    (`plan_at_liftoff`: made as the lifting starts, in the lift transition's last tick)."""
-    import numpy as np
+    """(time, footstep x, y, swing_left) of every plan, in order (balance.plan_samples: not the
+    lift-off plans)."""
+    from wbosc.experiments import balance
 
-    pt, phase, t = log["robot_plan_time"], log["robot_phase"], log["time"][:, 0]
+    pt = log["robot_plan_time"]
     return [(pt[i], log["robot_plan_foot_x"][i], log["robot_plan_foot_y"][i], log["robot_swing_left"][i])
-            for i in _plan_samples(log) if phase[max(int(np.searchsorted(t, pt[i])) - 1, 0)] != 2]
+            for i in balance.plan_samples(log)]
 
 
 def test_a_push_after_the_plan_is_answered_by_the_step_under_way():
@@ -105,8 +98,10 @@ def _replans(log, after):
     log sample before the plan (the sample that shows it may already be in the next phase)."""
     import numpy as np
 
+    from wbosc.experiments import balance
+
     pt, phase, t = log["robot_plan_time"], log["robot_phase"], log["time"][:, 0]
-    return [pt[i] for i in _plan_samples(log)
+    return [pt[i] for i in balance.plan_samples(log)
             if pt[i] > after and phase[max(int(np.searchsorted(t, pt[i])) - 1, 0)] == 4]
 
 

@@ -147,7 +147,7 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
         // a push's recovery step is known now: where it is already wide, the foot leads toward it
         planStep(time);
         planned_ = false;  // the nominal plan at plan_fraction still runs
-        if (std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel) {
+        if (wideStep()) {
           leading_ = true;
           lift_lead_ = landing_target_.head<2>() - lift_start_.head<2>() - lift_shift_;
         }
@@ -212,7 +212,7 @@ bool WalkingBehavior::restep() const noexcept {
   const Eigen::Vector3d foot = model_->framePosition(swingFootFrame());  // the foot that has just landed
   const double h = std::max(c[2] - (foot[2] - opt_.foot_radius), 0.3);
   const double side = swing_left_ ? 1.0 : -1.0;  // outward of that foot
-  return side * (c[1] + v[1] / std::sqrt(9.81 / h) - foot[1]) > opt_.timing.restep_margin;
+  return side * (c[1] + v[1] / std::sqrt(pip_->gravity() / h) - foot[1]) > opt_.timing.restep_margin;
 }
 
 void WalkingBehavior::planStep(double time) noexcept {
@@ -350,8 +350,8 @@ void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
       double v, a;
       const double q = quintic(0.0, 0.0, 0.0, 1.0, 0.0, 0.5 * T, t, v, a);
       swing.desired_position.head<2>() += q * lift_shift_;
-      swing.desired_velocity.head<2>() = v * lift_shift_;
-      swing.desired_acceleration.head<2>() = a * lift_shift_;
+      swing.desired_velocity.head<2>() += v * lift_shift_;
+      swing.desired_acceleration.head<2>() += a * lift_shift_;
     }
     // toward a wide step's lift-off plan, over the whole swing (plan_at_liftoff)
     if (leading_) {
@@ -460,7 +460,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
       if (!planned_ && t >= opt_.timing.plan_fraction * opt_.timing.lifting) {
         planStep(time);
         if (opt_.swing.early_landing_travel >= 0.0 && t < opt_.timing.lifting &&
-            (leading_ || std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel)) {
+            (leading_ || wideStep())) {
           // a wide step: the landing polynomial starts now, from the lifting reference's state
           Task& swing = (swing_left_ ? *single_right_ : *single_left_).task(2);
           swingReference(time, swing);

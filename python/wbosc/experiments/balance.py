@@ -174,19 +174,22 @@ def _hume_cfg():
     return load_config()
 
 
+def plan_samples(log):
+    """Log sample indices at which a new plan shows: the nominal plans and the re-plans, not the
+    lift-off plans (`plan_at_liftoff`, made as the lifting starts: the log sample before them is in
+    the lift transition), which the nominal plan replaces."""
+    t, pt, phase = log["time"][:, 0], log["robot_plan_time"], log["robot_phase"]
+    change = np.nonzero(np.diff(pt) != 0)[0] + 1
+    return [i for i in change if phase[max(int(np.searchsorted(t, pt[i])) - 1, 0)] != 2]
+
+
 def step_events(log):
-    """Touchdown times and the plans that predicted them: the nominal plans and the re-plans, not
-    the lift-off plans (`plan_at_liftoff`, made as the lifting starts: the log sample before them
-    is in the lift transition), which the nominal plan replaces."""
+    """Touchdown times and the plans that predicted them (plan_samples)."""
     t = log["time"][:, 0]
     td = np.unique(log["robot_touchdown_time"][log["robot_touchdown_time"] > 0])
-    plans = []
-    pt, phase = log["robot_plan_time"], log["robot_phase"]
-    change = np.nonzero(np.diff(pt) != 0)[0] + 1
-    for i in change:
-        if phase[max(int(np.searchsorted(t, pt[i])) - 1, 0)] == 2:
-            continue
-        plans.append({"time": pt[i], "switch": (log["robot_plan_switch_x"][i], log["robot_plan_switch_y"][i])})
+    pt = log["robot_plan_time"]
+    plans = [{"time": pt[i], "switch": (log["robot_plan_switch_x"][i], log["robot_plan_switch_y"][i])}
+             for i in plan_samples(log)]
     return t, td, plans
 
 

@@ -16,6 +16,7 @@
 #include <Eigen/Core>
 
 #include <array>
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
@@ -164,6 +165,8 @@ class WalkingBehavior : public RobotSoftware {
   double landingAxis(int k, double T, double ts, double& vel, double& acc) const noexcept;
   bool disturbed(double time) noexcept;  // the CoM velocity has left the last plan's prediction
   bool restep() const noexcept;          // the capture point is outside the foot that has just landed
+  // the planned footstep lies farther sideways than early_landing_travel from the lift-off point
+  bool wideStep() const noexcept { return std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel; }
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
 
