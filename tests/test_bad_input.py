@@ -99,6 +99,15 @@ def test_cli_run_bad_duration_leaves_no_folder(tmp_path):
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_cli_deflection_damping_out_of_range_exits_2(tmp_path):
+    out = tmp_path / "run"
+    r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out),
+                "--set", "torque_control.swing_deflection_damping=1.5")
+    assert r.returncode == 2 and "swing_deflection_damping must be a number in [0, 1]" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
 def test_cli_unknown_experiment_exits_2(tmp_path):
     r = run_cli("run", "moonwalk", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "unknown experiment 'moonwalk'" in r.stderr

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from wbosc import _core
+from wbosc.sim import world as W
 
 from .world_helpers import SeaWorld
 
@@ -164,3 +165,44 @@ def test_rotor_friction_holds_below_the_threshold_and_damping_sets_the_final_spe
     for _ in range(30000):
         fast.step(1e4, 0.0, 1 / 3000)
     assert fast.velocity == pytest.approx((100.0 - 3.0) / 2.0, rel=1e-6)
+
+
+def free_link_coast(deflection_damping, joint="r_knee", speed=3.0, duration=0.1):
+    """The link of `joint` moving at `speed` with the torque loop asked for zero torque (a swing
+    joint in free motion, no gravity): returns the spring torques and the link's final speed."""
+    w = SeaWorld(lock_links=False, gravity=False)
+    tc = w.cfg["torque_control"]
+    ctls = []
+    for j in range(6):
+        g = [_core.JointTorqueGains(tc[kp][j], tc[ki][j], tc[kd][j], tc["integral_limit"], tc["feedforward"],
+                                    deflection_damping)
+             for kp, ki, kd in (("stance_kp", "stance_ki", "kd_motor"), ("swing_kp", "swing_ki", "swing_kd_motor"))]
+        c = _core.JointTorqueController()
+        c.set_gains(*g)
+        ctls.append(c)
+    j = w.index(joint)
+    w.d.qvel[w.dadr[j]] = speed
+    w.seas[j].set_state(w.d.qpos[w.qadr[j]], speed)
+    taus = []
+    for _ in range(int(duration / w.dt)):
+        for k, c in enumerate(ctls):
+            w.motor[k] = c.update(0.0, w.spring_torque(k), w.seas[k].velocity, True, w.dt, w.d.qvel[w.dadr[k]])
+        w.step()
+        taus.append(w.spring_torque(j))
+    return np.array(taus), w.d.qvel[w.dadr[j]]
+
+
+def test_deflection_damping_leaves_a_moving_link_free():
+    """Motor-velocity damping −Kd θ̇_m brakes a link that moves: the loop answers q̇ with a spring
+    torque of up to −Kd q̇/(1 + Kp) (3.4 N·m at 3 rad/s on the right knee's swing gains), and the
+    light lower leg stops within 0.1 s. Damping the deflection rate θ̇_m − q̇ instead leaves only the
+    rotor's own friction and damping: the spring torque stays near the zero asked for and the leg
+    coasts."""
+    tau_m, v_m = free_link_coast(0.0)
+    tau_d, v_d = free_link_coast(1.0)
+    tc = W.default_world_config()["torque_control"]
+    bound = tc["swing_kd_motor"][5] * 3.0 / (1 + tc["swing_kp"][5])
+    assert 1.0 < np.abs(tau_m).max() < bound
+    assert v_m < 0.2 * 3.0
+    assert np.abs(tau_d).max() < 0.1 * np.abs(tau_m).max()
+    assert v_d > 0.7 * 3.0

@@ -79,21 +79,24 @@ void bindSim(nb::module_& mod) {
   nb::class_<JointTorqueGains>(mod, "JointTorqueGains")
       .def(nb::init<>())
       .def("__init__",
-           [](JointTorqueGains* g, double kp, double ki, double kd, double lim, double ff) {
-             new (g) JointTorqueGains{kp, ff, ki, kd, lim};
+           [](JointTorqueGains* g, double kp, double ki, double kd, double lim, double ff, double deflection) {
+             new (g) JointTorqueGains{kp, ff, ki, kd, lim, deflection};
            },
-           "kp"_a, "ki"_a, "kd_motor"_a, "integral_limit"_a = 20.0, "feedforward"_a = 1.0)
+           "kp"_a, "ki"_a, "kd_motor"_a, "integral_limit"_a = 20.0, "feedforward"_a = 1.0,
+           "deflection_damping"_a = 0.0)
       .def_rw("kp", &JointTorqueGains::kp)
       .def_rw("feedforward", &JointTorqueGains::feedforward)
       .def_rw("ki", &JointTorqueGains::ki)
       .def_rw("kd_motor", &JointTorqueGains::kd_motor)
-      .def_rw("integral_limit", &JointTorqueGains::integral_limit);
+      .def_rw("integral_limit", &JointTorqueGains::integral_limit)
+      .def_rw("deflection_damping", &JointTorqueGains::deflection_damping);
 
   using wbosc::JointTorqueController;
   nb::class_<JointTorqueController>(mod, "JointTorqueController")
       .def(nb::init<>())
       .def("set_gains", &JointTorqueController::setGains, "stance"_a, "swing"_a)
-      .def("update", &JointTorqueController::update, "tau_ref"_a, "tau_sensor"_a, "motor_velocity"_a, "swing"_a, "dt"_a)
+      .def("update", &JointTorqueController::update, "tau_ref"_a, "tau_sensor"_a, "motor_velocity"_a, "swing"_a, "dt"_a,
+           "link_velocity"_a = 0.0)
       .def("reset", &JointTorqueController::reset)
       .def_static("natural_frequency", &JointTorqueController::naturalFrequency)
       .def_static("damping_ratio", &JointTorqueController::dampingRatio);

@@ -199,7 +199,7 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   command_.torque = JointVector::Zero(nj_);
   dsp_command_.torque = JointVector::Zero(nj_);
   dsp_command_.swing = {};
-  dsp_tau_sensor_ = dsp_motor_vel_ = motor_cmd_ = JointVector::Zero(nj_);
+  dsp_tau_sensor_ = dsp_motor_vel_ = dsp_link_vel_ = motor_cmd_ = JointVector::Zero(nj_);
   truth_q_ = Eigen::VectorXd::Zero(7 + nj_);
   truth_v_ = Eigen::VectorXd::Zero(6 + nj_);
 
@@ -337,6 +337,12 @@ void Simulation::sampleSensors(double t) {
                                              : sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]);
     dsp_tau_sensor_[j] = applied + s.torque_bias + gauss(s.torque_noise);
     dsp_motor_vel_[j] = sea_[j].velocity();
+    // the link encoder's differentiated velocity, for a DSP that damps the deflection rate (drawn
+    // only then: the noise stream of motor-velocity damping stays as it was); a frozen encoder's is 0
+    if (!cfg_.ideal_torque && (cfg_.stance_gains[j].deflection_damping != 0.0 || cfg_.swing_gains[j].deflection_damping != 0.0)) {
+      const bool frozen = active(Fault::kEncoderFrozen) && j == fc.encoder_joint;
+      dsp_link_vel_[j] = frozen ? 0.0 : d_->qvel[dadr_[j]] + gauss(s.joint_velocity_noise);
+    }
   }
   if (t >= next_joint_ - 1e-12) {
     next_joint_ += 1.0 / s.joint_rate;
@@ -494,7 +500,7 @@ void Simulation::stepOnce() {
       // ideal torque source: the spring passes the reference exactly (rotor follows the link)
       tau_m = ref;
     } else {
-      tau_m = dsp_[j].update(ref, dsp_tau_sensor_[j], dsp_motor_vel_[j], dsp_command_.swing[j], dt);
+      tau_m = dsp_[j].update(ref, dsp_tau_sensor_[j], dsp_motor_vel_[j], dsp_command_.swing[j], dt, dsp_link_vel_[j]);
     }
     motor_cmd_[j] = cfg_.ideal_torque ? tau_m : sea_[j].clampTorque(tau_m);
     if (((faults_active_ >> static_cast<int>(Fault::kTorqueLimit)) & 1u) && j == cfg_.faults.torque_limit_joint) {

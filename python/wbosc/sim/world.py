@@ -126,9 +126,16 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
     sc.link_delay = lat["link_delay"]
     sc.torque_rate = tc["rate"]
     ff = tc["feedforward"]
-    sc.stance_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff)
+    damping = {}
+    for key in ("stance_deflection_damping", "swing_deflection_damping"):
+        w = tc.get(key, 0.0)
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not 0.0 <= w <= 1.0:
+            raise InputError(f"torque_control.{key} must be a number in [0, 1], not {w!r}")
+        damping[key] = float(w)
+    sc.stance_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff,
+                                              damping["stance_deflection_damping"])
                        for kp, ki, kd in zip(tc["stance_kp"], tc["stance_ki"], tc["kd_motor"])]
-    sc.swing_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff)
+    sc.swing_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff, damping["swing_deflection_damping"])
                       for kp, ki, kd in zip(tc["swing_kp"], tc["swing_ki"], tc.get("swing_kd_motor", tc["kd_motor"]))]
     sens = _core.SensorConfig()
     je, me, st, imu, mc, ct = (s["joint_encoder"], s["motor_encoder"], s["spring_torque"], s["imu"], s["mocap"],

@@ -230,7 +230,7 @@ class Simulation {
   DelayQueue<MocapMsg> mocap_q_;
   DelayQueue<ContactMsg> contact_q_;
   DelayQueue<CommandMsg> command_q_;
-  JointVector dsp_tau_sensor_, dsp_motor_vel_, motor_cmd_;
+  JointVector dsp_tau_sensor_, dsp_motor_vel_, dsp_link_vel_, motor_cmd_;
   Eigen::VectorXd truth_q_, truth_v_;
   CommandMsg dsp_command_;
   Eigen::Vector3d gyro_bias_ = Eigen::Vector3d::Zero();
