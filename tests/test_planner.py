@@ -130,6 +130,26 @@ def test_reachability_clamp_and_swing_extension_engage():
     assert np.linalg.norm(r1.next_switch_velocity) >= 0.3 or r1.extension >= p.max_extension - 1e-9
 
 
+def test_a_falling_state_gets_a_bounded_footstep():
+    """Once the CoM falls toward the stance foot's height the pendulum diverges (a fall began in
+    push-envelope run 77 and the plan asked for a step 8.8e7 m away): the footstep stays within
+    the feet's distance of the stance foot, whatever the switch state."""
+    planner = c.PhaseSpacePlanner(c.PrismaticInvertedPendulum(c.FlatSurface(0.9)))
+    p = c.PlannerParams()
+    cases = [  # the CoM 1.9 m past the stance foot at the switch; the CoM 5 mm above the stance
+        # foot's height, where the pendulum diverges (the switch state 10^5 m away)
+        (np.array([0.0, 0.14, 0.0]), c.PipState(0.6, 2.0, -0.5, -1.5), 1.0),
+        (np.array([0.0, 0.14, 0.895]), c.PipState(-0.3, -1.0, 0.1, 0.4), 1e4),
+        (np.array([0.0, 0.14, 0.895]), c.PipState(0.05, 0.2, 0.1, 0.0), 1e4)]
+    for stance, now, far in cases:
+        r = planner.plan(now, stance, 0.35, -1, 0.0, p)
+        assert abs(r.switch_state.x) > far
+        step = np.asarray(r.footstep) - stance[:2]
+        assert np.all(np.isfinite(step)) and r.clamped
+        assert abs(step[0]) <= p.max_foot_separation + 1e-12
+        assert p.min_foot_separation - 1e-12 <= -step[1] <= p.max_foot_separation + 1e-12
+
+
 def test_stability_tool_reproduces_table_ii():
     lam = np.sort(planning.eigenvalues(0.96, 0.354, 0.185, 0.4).real)
     assert lam == pytest.approx([-0.88, 0.70], abs=0.02)

@@ -128,6 +128,10 @@ void PhaseSpacePlanner::solveAt(const PipState& now, const Eigen::Vector3d& stan
   foot[1] = sw.y + swing_side * lateral;
   const double separation = std::clamp(swing_side * (foot[1] - stance[1]), p.min_foot_separation, p.max_foot_separation);
   foot[1] = stance[1] + swing_side * separation;
+  // and forward or back at most the feet's distance from the stance foot: the bounds above follow
+  // the switch state, which diverges (10^7 m in 0.3 s) once the CoM falls toward the stance foot's
+  // height; only such states meet this bound (the terrain campaign's 200 runs end the same with it)
+  foot[0] = std::clamp(foot[0], stance[0] - p.max_foot_separation, stance[0] + p.max_foot_separation);
   out.reach_violation = (foot - raw).norm();
   if (!std::isfinite(out.reach_violation)) out.reach_violation = 1e9;
   out.clamped = out.reach_violation > 1e-12;
