@@ -208,10 +208,13 @@ def test_a_sideways_recovery_may_step_wide():
     beside it (no crossing), and the steps after have to go wide. The reach box's bound on the
     distance from the stance foot was 0.55 m; it is the feet's distance with both legs abducted
     0.3 rad now (0.8 m, config/hume.toml); what that buys over random pushes is a rate
-    (`push-5`, docs/experiments.md). Here 10 N s leftward pushes in the left leg's landing, with
-    the landing at the lifting's end: at least four of five keep stepping with 0.8 m (all five
-    when this was written), at most one with 0.55 m (none)."""
-    cases = [(90.0, 3.18), (90.0, 3.21), (90.0, 3.24), (60.0, 3.18), (120.0, 3.18)]
+    (`push-5`, docs/experiments.md). Here 10 N s sideways pushes, leftward in the right leg's
+    lifting and rightward at the end of the left leg's landing, with the landing at the lifting's end: at least
+    four of five keep stepping with 0.8 m (all five when this was written), at most one with
+    0.55 m (none). (With t'_y = 0.22 s and its wide ideal gait the cases were leftward pushes at
+    3.18-3.24 s; with 0.23 s the ideal gait is as narrow as the realistic one, and those fall with
+    either bound.)"""
+    cases = [(90.0, 3.27), (90.0, 3.30), (90.0, 3.33), (270.0, 3.12), (270.0, 3.15)]
     wide = [_ideal_push(10.0, *c, {"early_landing_travel": -1.0})[1] for c in cases]
     narrow = [_ideal_push(10.0, *c, {"early_landing_travel": -1.0, "max_foot_separation": 0.55})[1] for c in cases]
     assert sum(wide) >= 4, wide
@@ -233,20 +236,22 @@ def test_a_wide_recovery_step_starts_its_landing_when_it_is_planned():
     not at the lifting's end, so the foot has 0.04 s more for the way; the nominal switch time
     stays. Undisturbed steps never travel that far (at most 0.10 m in the realistic world), and
     they keep the whole lifting. Over random pushes it is a rate (`push-5`, docs/experiments.md);
-    here five 11 N s leftward pushes at 3.15-3.21 s (ideal world): at least four
-    keep stepping with it (all five when this was written), at most one without (none)."""
+    here four 12 N s sideways pushes (ideal world), leftward in the right leg's lifting and
+    rightward at the end of the left leg's landing: at least three keep stepping with it (all
+    four when this was written), at most one without (none). (With t'_y = 0.22 s and its wide
+    ideal gait the cases were 11 N s leftward pushes at 3.15-3.21 s.)"""
     from wbosc.experiments import balance
 
     lifting = balance._hume_cfg()["planner"]["lifting"]
     log, _, fell, _ = balance.simulate("realistic", seed=3, duration=6.0)
     assert not fell and min(_lifting_durations(log)) > lifting - 0.002
 
-    cases = [(90.0, 3.15), (90.0, 3.18), (90.0, 3.21), (60.0, 3.15), (120.0, 3.15)]
-    early = [_ideal_push(11.0, *c, {}) for c in cases]
-    late = [_ideal_push(11.0, *c, {"early_landing_travel": -1.0})[1] for c in cases]
+    cases = [(90.0, 3.27), (90.0, 3.30), (90.0, 3.33), (270.0, 3.0)]
+    early = [_ideal_push(12.0, *c, {}) for c in cases]
+    late = [_ideal_push(12.0, *c, {"early_landing_travel": -1.0})[1] for c in cases]
     # the wide steps took the landing early: a lifting cut short by about the 30 % after the plan
     assert all(min(_lifting_durations(log)) < 0.75 * lifting for log, _ in early)
-    assert sum(ok for _, ok in early) >= 4, [ok for _, ok in early]
+    assert sum(ok for _, ok in early) >= 3, [ok for _, ok in early]
     assert sum(late) <= 1, late
 
 
@@ -274,9 +279,9 @@ def test_the_foot_that_has_just_landed_steps_again_when_the_capture_point_is_out
     """`restep_margin` (config/hume.toml): when the lateral capture point lies outside the foot
     that has just landed by more than the margin, that foot steps again; the other could only
     land beside it. This checks the rule, in the ideal world (the robot plans from the true
-    state, so the log shows what it decided on) after a 14 N s leftward push: every decision
+    state, so the log shows what it decided on) after a 16 N s rightward push: every decision
     follows it (where the offset is not within 3 mm of the margin) and the landed foot does step
-    again (the offset is 8 cm there). What it buys is a rate (`push-5`, docs/experiments.md: the
+    again (the offset is 5.4 cm there; with t'_y = 0.22 s the case was a 14 N s leftward push). What it buys is a rate (`push-5`, docs/experiments.md: the
     realistic world's narrow steps need it, the ideal world's wide ones rarely meet it).
     Undisturbed stepping never comes near it (the capture point stays 1.9 cm or more inside the
     landed foot in the realistic world, 10 cm in the ideal one), so undisturbed runs are the
@@ -286,8 +291,9 @@ def test_the_foot_that_has_just_landed_steps_again_when_the_capture_point_is_out
 
     margin = balance.parameters()["restep_margin"]
     assert margin >= 0.0  # on by default
-    push = [{"start": 3.27, "duration": 0.1, "force": [0.0, 140.0, 0.0]}]
+    push = [{"start": 3.18, "duration": 0.1, "force": [0.0, -160.0, 0.0]}]
     log, _, fell, _ = balance.simulate("ideal", duration=6.0, pushes=push)
+    assert not fell
     decisions = _restep_decisions(log)
     assert any(again and d > margin + 0.03 for _, d, again in decisions), decisions
     assert all(again == (d > margin) for _, d, again in decisions if abs(d - margin) > 0.003), decisions
@@ -300,15 +306,18 @@ def test_the_foot_that_has_just_landed_steps_again_when_the_capture_point_is_out
 def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
     """`plan_at_liftoff` (config/hume.toml [swing]): the step is also planned when the lifting
     starts, and where that plan is wider than `early_landing_travel` the foot moves toward it as it
-    rises, before the nominal plan at 70 % of the lifting. Ideal world, an 11 N s leftward push:
-    undisturbed liftings before it rise in place (within 5 mm), the recovery steps after it have
-    moved 5 cm or more sideways by the nominal plan (10-17 cm when this was written); with it off
-    no lifting moves more than 1 cm there. Undisturbed, nothing changes."""
+    rises, before the nominal plan at 70 % of the lifting. Ideal world, a 10 N s rightward push
+    at the end of the left leg's landing: undisturbed liftings before it rise in place (within
+    5 mm), the recovery steps after it have moved 5 cm or more sideways by the nominal plan
+    (12.5 cm when this was written); with it off no lifting moves more than 1 cm there.
+    Undisturbed, nothing changes. (With t'_y = 0.22 s the case was an 11 N s leftward push at
+    3.15 s, which the narrower gait of 0.23 s no longer survives with or without the lead.)"""
     import numpy as np
     from wbosc.experiments import balance
 
     lifting = balance._hume_cfg()["planner"]["lifting"]
-    push = [{"start": 3.15, "duration": 0.1, "force": [0.0, 110.0, 0.0]}]
+    start = 3.09
+    push = [{"start": start, "duration": 0.1, "force": [0.0, -100.0, 0.0]}]
     moved = {}
     for on in (True, False):
         log, _, fell, _ = balance.simulate("ideal", duration=6.0, pushes=push, params={"plan_at_liftoff": on})
@@ -321,8 +330,8 @@ def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
             j = np.searchsorted(t, t[i] + 0.7 * lifting) - 1  # the nominal plan's time
             rows.append((t[i], abs(fp[j, 3 * k + 1] - fp[i, 3 * k + 1])))
         moved[on] = rows
-    assert all(m < 0.005 for ti, m in moved[True] if ti < 3.15), moved[True]
-    assert max(m for ti, m in moved[True] if ti > 3.15) >= 0.05, moved[True]
+    assert all(m < 0.005 for ti, m in moved[True] if ti < start), moved[True]
+    assert max(m for ti, m in moved[True] if ti > start) >= 0.05, moved[True]
     assert max(m for _, m in moved[False]) < 0.01, moved[False]
     # undisturbed, the lift-off plans change nothing the robot does, nor the one-step prediction
     # error (which leaves them out: the nominal plan replaces them)
@@ -330,3 +339,23 @@ def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
     assert np.array_equal(runs[0][0]["qpos"], runs[1][0]["qpos"])
     errors = [balance.metrics_from_log(*r)["planner_prediction_error_rms_m"] for r in runs]
     assert errors[0] == errors[1], errors
+
+
+def test_no_restep_while_the_odometry_and_the_motion_capture_disagree():
+    """`restep_consistency` (config/hume.toml): the re-step's decision rests on the velocity
+    estimate at the end of a landing transition, where a foot's bounce can corrupt the leg
+    odometry; while the odometry's and the motion capture's base velocities differ by more than
+    the bound, the feet alternate. With a bound no real estimate meets (1 µm/s) no foot steps
+    again; with the check off the same pushes (16 N s rightward, realistic, three seeds) make the
+    landed foot step again (7 times when this was written)."""
+    from wbosc.experiments import balance
+
+    assert balance.parameters()["restep_consistency"] > 0.0  # on by default
+    push = [{"start": 3.18, "duration": 0.1, "force": [0.0, -160.0, 0.0]}]
+    again = {}
+    for bound in (0.0, 1e-6):
+        again[bound] = sum(a for seed in (0, 1, 2)
+                           for _, _, a in _restep_decisions(balance.simulate("realistic", seed=seed, duration=5.0, pushes=push,
+                                                                              params={"restep_consistency": bound})[0]))
+    assert again[0.0] >= 2, again
+    assert again[1e-6] == 0, again

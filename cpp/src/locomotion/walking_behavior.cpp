@@ -208,6 +208,12 @@ bool WalkingBehavior::disturbed(double time) noexcept {
 
 bool WalkingBehavior::restep() const noexcept {
   if (opt_.timing.restep_margin < 0.0) return false;
+  // the decision rests on the velocity estimate just after a touchdown, when a foot's bounce can
+  // corrupt the leg odometry (0.39 m/s estimated against 0.22 true, push-envelope run 77): as the
+  // re-plan, not while the odometry and the motion capture disagree; the feet alternate then
+  if (opt_.timing.restep_consistency > 0.0 && !opt_.estimator.use_truth_state &&
+      state_->estimator().velocityInnovation().head<2>().norm() > opt_.timing.restep_consistency)
+    return false;
   const Eigen::Vector3d c = model_->comPosition(), v = model_->comVelocity();
   const Eigen::Vector3d foot = model_->framePosition(swingFootFrame());  // the foot that has just landed
   const double h = std::max(c[2] - (foot[2] - opt_.foot_radius), 0.3);

@@ -86,6 +86,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     tm.replan_until = params.get("replan_until", pl.get("replan_until", 0.06))
     tm.replan_consistency = params.get("replan_consistency", pl.get("replan_consistency", 0.0))
     tm.restep_margin = params.get("restep_margin", pl.get("restep_margin", -1.0))
+    tm.restep_consistency = params.get("restep_consistency", pl.get("restep_consistency", 0.0))
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
@@ -272,6 +273,7 @@ def parameters(mode: str = "balance") -> dict:
          "replan_until": pl.get("replan_until", 0.06),
          "replan_consistency": pl.get("replan_consistency", 0.0),
          "restep_margin": pl.get("restep_margin", -1.0),
+         "restep_consistency": pl.get("restep_consistency", 0.0),
          "min_switch_velocity": pl.get("min_switch_velocity", 0.0), "max_extension": pl.get("max_extension", 0.1),
          "min_step_y": pl.get("min_step_y", 0.05), "max_step_y": pl.get("max_step_y", 0.40),
          "max_foot_separation": pl.get("max_foot_separation", 0.8),

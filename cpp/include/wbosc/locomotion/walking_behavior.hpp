@@ -62,6 +62,10 @@ struct WalkingTiming {
   // land beside it: no crossing). Undisturbed realistic stepping keeps it 1.9 cm or more inside
   // (docs/experiments.md). < 0: off, the feet alternate (the paper).
   double restep_margin = -1.0;
+  // m/s: no re-step while the leg odometry's and the motion capture's base velocities differ by
+  // more than this (a touchdown's bounce corrupting the odometry the decision rests on); as
+  // replan_consistency. 0 (or below): no check; nor with estimator.use_truth_state.
+  double restep_consistency = 0.0;
   double release_time = 0.3;          // the robot takes its first step after this time
 };
 
