@@ -104,6 +104,29 @@ def test_footsteps_are_moved_off_the_edges_and_nothing_else_moves():
     assert platform_terrain(edge_keepout=0.0).keep_off_edges(0.6, 0.0) == pytest.approx((0.6, 0.0))
 
 
+def test_a_step_down_lands_clear_of_the_corner_it_steps_from():
+    """drop_keepout: a footstep just past the platform's far edge (x = 1.2 m), stepped to from
+    the top, moves on along the step until the foot's centre is the radius plus the keep-out from
+    the top; stepping up, on flat ground and with the option off nothing moves."""
+    r, k = 0.01, 0.04
+    tr = platform_terrain(edge_keepout=0.02, drop_keepout=k)
+    for x in np.linspace(1.21, 1.25, 9):  # the map (2 cm grid) is below the top by > edge_height there
+        fx, fy = tr.keep_beyond_drop(x, 0.05, 1.12, 0.0, r)
+        assert tr.max_ground(fx - r - k, fx + r + k, fy - r - k, fy + r + k) <= 0.025  # clear of the top
+        assert fx - 1.2 >= r + k - 0.02  # (the map ramps from the top's last grid point, 1.18 m, to 1.2)
+        assert np.hypot(fx - x, fy - 0.05) <= r + k + 0.02 + 0.005 + 1e-9  # at most that and a grid cell
+        assert (fy - 0.05) == pytest.approx((fx - x) * 0.05 / (x - 1.12), abs=1e-9)  # along the step
+    assert tr.keep_beyond_drop(1.30, 0.05, 1.12, 0.0, r) == pytest.approx((1.30, 0.05))  # already clear
+    assert tr.keep_beyond_drop(0.57, 0.1, 0.45, 0.1, r) == pytest.approx((0.57, 0.1))    # a step up
+    assert tr.keep_beyond_drop(0.9, 0.1, 0.8, 0.1, r) == pytest.approx((0.9, 0.1))      # on top
+    off = platform_terrain(edge_keepout=0.02)
+    assert off.keep_beyond_drop(1.21, 0.05, 1.12, 0.0, r) == pytest.approx((1.21, 0.05))
+    o = _core.TerrainOptions()
+    o.drop_keepout = -0.01
+    with pytest.raises(ValueError, match="drop_keepout"):
+        _core.Terrain(_core.HeightMap(*terrain.height_map(terrain_cfg("flat"), perceived=False)), o)
+
+
 def test_com_surface_is_a_smooth_s_over_the_step_with_exact_derivatives():
     tr = platform_terrain(com_spacing=0.1)
     # level far from the edges, the full rise on top, monotone in between
@@ -254,6 +277,29 @@ def test_the_landing_path_clears_the_edges_it_passes():
             assert (log["robot_swing_xy_fraction"] < 1.0).any()
     assert clearance[0.02] >= 0.015, clearance
     assert clearance[-1.0] < 0.015, clearance
+
+
+def test_steps_down_land_on_the_ground_not_on_the_corner():
+    """[terrain_perception] drop_keepout: a step down lands clear of the corner it steps from.
+    Realistic world, the platform's far edge: every touchdown of a step down off it is on the
+    ground below (the foot's centre within 5 mm of its radius), not on the corner. Seed 79 is the
+    `terrain` campaign's run that, without the keep-out, landed on the corner (x 1.198 m, 7.7 cm
+    up at 11.8 s) and slid off it into a fall; seed 1 then landed 1.9 cm up, on the corner's
+    rounding. The assertion is on the keep-out's runs only: whether a run without it lands on the
+    corner depends on the noise stream."""
+    t = balance.terrain_world("platform")
+    end = t["platform_start"] + t["platform_length"]
+    r = hume().metadata["foot_sphere_radius"]
+    assert balance.parameters("terrain")["drop_keepout"] > 0.0
+    for seed in (79, 1):
+        log, timing, fell, steps = balance.simulate("realistic", seed=seed, duration=13.5,
+                                                    params=balance.terrain_params("platform"))
+        ph, left, fp = log["robot_phase"], log["robot_swing_left"], log["foot_position"]
+        touchdowns = np.flatnonzero((ph[1:] == 5) & (ph[:-1] == 4)) + 1
+        down = [(fp[i, 0:3] if left[i] else fp[i, 3:6]) for i in touchdowns
+                if log["robot_swing_target_z"][i] < 0.03 and end - 0.05 < (fp[i, 0] if left[i] else fp[i, 3]) < end + 0.15]
+        assert len(down) >= 2, seed  # both feet stepped down off the platform
+        assert max(f[2] for f in down) < r + 0.005, (seed, down)
 
 
 def test_a_foot_lifting_beside_a_riser_moves_away_from_it():

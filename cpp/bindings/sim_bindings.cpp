@@ -331,7 +331,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<wbosc::TerrainOptions> to(mod, "TerrainOptions");
   to.def(nb::init<>());
 #define F(name) to.def_rw(#name, &wbosc::TerrainOptions::name);
-  F(com_spacing) F(edge_height) F(edge_keepout) F(edge_search)
+  F(com_spacing) F(edge_height) F(edge_keepout) F(edge_search) F(drop_keepout)
 #undef F
   nb::class_<wbosc::Terrain>(mod, "Terrain", "What the stepping derives from a height map (height_map.hpp).")
       .def(nb::init<wbosc::HeightMap, wbosc::TerrainOptions>(), "map"_a, "options"_a = wbosc::TerrainOptions{})
@@ -349,7 +349,11 @@ void bindSim(nb::module_& mod) {
       .def("keep_off_edges", [](const wbosc::Terrain& t, double x, double y) {
         const Eigen::Vector2d p = t.keepOffEdges(x, y);
         return std::array<double, 2>{p[0], p[1]};
-      }, "x"_a, "y"_a);
+      }, "x"_a, "y"_a)
+      .def("keep_beyond_drop", [](const wbosc::Terrain& t, double x, double y, double fx, double fy, double r) {
+        const Eigen::Vector2d p = t.keepBeyondDrop(x, y, fx, fy, r);
+        return std::array<double, 2>{p[0], p[1]};
+      }, "x"_a, "y"_a, "from_x"_a, "from_y"_a, "foot_radius"_a);
   using wbosc::WalkingOptions;
   nb::class_<wbosc::WalkingTiming> wt(mod, "WalkingTiming");
   wt.def(nb::init<>());

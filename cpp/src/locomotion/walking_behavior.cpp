@@ -259,6 +259,12 @@ void WalkingBehavior::planStep(double time) noexcept {
     plan_.footstep = terrain_->keepOffEdges(plan_.footstep[0], plan_.footstep[1]);
     plan_.iterations += first_iterations;
   }
+  // a step down toward the goal: not so close to the ground it steps down from that a short
+  // landing meets its corner. Not a step back (the planner's correction against the walk, as
+  // at a riser the CoM stalls at: lengthening it stalls the CoM longer)
+  if ((plan_.footstep[0] - lift_start_[0]) * (p.goal_x - com[0]) > 0.0)
+    plan_.footstep = terrain_->keepBeyondDrop(plan_.footstep[0], plan_.footstep[1], lift_start_[0], lift_start_[1],
+                                              opt_.foot_radius);
   const double gx = plan_.footstep[0], gy = plan_.footstep[1];
   landing_target_ = Eigen::Vector3d(gx, gy, terrain_->ground(gx, gy) + opt_.foot_radius);
   planned_ = true;

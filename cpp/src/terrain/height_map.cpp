@@ -121,6 +121,7 @@ Terrain::Terrain(HeightMap map, TerrainOptions options) : map_(std::move(map)), 
   positive(opt_.edge_height, "edge_height", false);
   positive(opt_.edge_keepout, "edge_keepout", true);
   positive(opt_.edge_search, "edge_search", true);
+  positive(opt_.drop_keepout, "drop_keepout", true);
   if (map_.empty()) return;
   const int nx = map_.nx, ny = map_.ny;
   const double res = map_.resolution;
@@ -220,6 +221,23 @@ Eigen::Vector2d Terrain::keepOffEdges(double x, double y) const noexcept {
       out = {px, py};
     }
   return out;
+}
+
+Eigen::Vector2d Terrain::keepBeyondDrop(double x, double y, double fx, double fy, double foot_radius) const noexcept {
+  const double z = ground(x, y);
+  if (!(opt_.drop_keepout > 0.0) || !(ground(fx, fy) - z > opt_.edge_height)) return {x, y};
+  Eigen::Vector2d dir(x - fx, y - fy);
+  const double n = dir.norm();
+  if (!(n > 1e-6)) return {x, y};
+  dir /= n;
+  // up to b and a grid cell: a footstep anywhere in the band can leave it
+  const double b = foot_radius + opt_.drop_keepout, reach = b + map_.resolution;
+  for (int i = 0; i * 0.005 <= reach + 1e-9; ++i) {
+    const Eigen::Vector2d q = Eigen::Vector2d(x, y) + (i * 0.005) * dir;
+    if (maxGround(q[0] - b, q[0] + b, q[1] - b, q[1] + b) <= ground(q[0], q[1]) + opt_.edge_height && !nearEdge(q[0], q[1]))
+      return q;
+  }
+  return {x, y};
 }
 
 }  // namespace wbosc

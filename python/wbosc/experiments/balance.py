@@ -63,7 +63,8 @@ def swing_and_terrain_defaults(hume_cfg) -> dict:
             "early_landing_travel": sw.get("early_landing_travel", -1.0),
             "plan_at_liftoff": sw.get("plan_at_liftoff", False),
             "path_clearance": sw.get("path_clearance", -1.0),
-            "com_spacing": tp["com_spacing"], "edge_height": tp["edge_height"], "edge_keepout": tp["edge_keepout"]}
+            "com_spacing": tp["com_spacing"], "edge_height": tp["edge_height"], "edge_keepout": tp["edge_keepout"],
+            "drop_keepout": tp.get("drop_keepout", 0.0)}
 
 
 def walking_options(info, hume_cfg, params, height_map=None):
@@ -121,6 +122,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     sw.path_clearance = sg["path_clearance"]
     to = o.terrain_options
     to.com_spacing, to.edge_height, to.edge_keepout = sg["com_spacing"], sg["edge_height"], sg["edge_keepout"]
+    to.drop_keepout = sg["drop_keepout"]
     if height_map is not None:
         o.terrain = height_map
     g = hume_cfg["gains"]

@@ -39,6 +39,9 @@ struct TerrainOptions {
   double edge_height = 0.025;  // m: a height change larger than this within edge_keepout is an edge
   double edge_keepout = 0.03;  // m: footsteps keep this far from an edge (0: anywhere)
   double edge_search = 0.15;   // m: how far a footstep may be moved off an edge (else it stays)
+  // m: a step down keeps the foot's centre this far (plus its radius) from the ground it steps
+  // down from, moving the footstep on along the step's direction (keepBeyondDrop). 0: off
+  double drop_keepout = 0.0;
 };
 
 // z = offset + the smoothed ground (the CoM surface of the walking behaviour)
@@ -72,6 +75,12 @@ class Terrain {
   // the nearest grid point to (x, y) that is not near an edge, within edge_search; (x, y) itself
   // when it is not near an edge, or when nothing within edge_search is
   Eigen::Vector2d keepOffEdges(double x, double y) const noexcept;
+  // a footstep (x, y) lower by more than edge_height than the lift-off point (fx, fy) (a step
+  // down) with higher ground within foot_radius + drop_keepout of it: moved on, away from the lift-off
+  // point, by up to foot_radius + drop_keepout + one grid cell in 5 mm steps, to the first point
+  // clear of both that ground (within edge_height) and the edges; (x, y) itself when none is, or when the step is not down. A foot landing short of
+  // such a step meets the corner it steps from, and a point foot slides off a corner
+  Eigen::Vector2d keepBeyondDrop(double x, double y, double fx, double fy, double foot_radius) const noexcept;
   TerrainSurface& comSurface() noexcept { return surface_; }
   const TerrainSurface& comSurface() const noexcept { return surface_; }
 
