@@ -198,12 +198,15 @@ bool WalkingBehavior::disturbed(double time) noexcept {
   if (monitor_.flags() & kEstimateFaults) return false;
   // the odometry and the motion capture disagree: the odometry is corrupted (not yet flagged).
   // (With the true state given to the robot the re-plan does not rest on the estimate.)
-  if (opt_.timing.replan_consistency > 0.0 && !opt_.estimator.use_truth_state &&
-      state_->estimator().velocityInnovation().head<2>().norm() > opt_.timing.replan_consistency)
-    return false;
+  if (odometryDisagrees(opt_.timing.replan_consistency)) return false;
   const PipState predicted = pip_->integrate(plan_state_, plan_pivot_[0], plan_pivot_[1], plan_pivot_[2], time - last_plan_);
   const Eigen::Vector3d v = model_->comVelocity();
   return std::hypot(v[0] - predicted.dx, v[1] - predicted.dy) > opt_.timing.replan_velocity_error;
+}
+
+bool WalkingBehavior::odometryDisagrees(double bound) const noexcept {
+  return bound > 0.0 && !opt_.estimator.use_truth_state &&
+         state_->estimator().velocityInnovation().head<2>().norm() > bound;
 }
 
 bool WalkingBehavior::restep() const noexcept {
@@ -211,9 +214,7 @@ bool WalkingBehavior::restep() const noexcept {
   // the decision rests on the velocity estimate just after a touchdown, when a foot's bounce can
   // corrupt the leg odometry (0.39 m/s estimated against 0.22 true, push-envelope run 77): as the
   // re-plan, not while the odometry and the motion capture disagree; the feet alternate then
-  if (opt_.timing.restep_consistency > 0.0 && !opt_.estimator.use_truth_state &&
-      state_->estimator().velocityInnovation().head<2>().norm() > opt_.timing.restep_consistency)
-    return false;
+  if (odometryDisagrees(opt_.timing.restep_consistency)) return false;
   const Eigen::Vector3d c = model_->comPosition(), v = model_->comVelocity();
   const Eigen::Vector3d foot = model_->framePosition(swingFootFrame());  // the foot that has just landed
   const double h = std::max(c[2] - (foot[2] - opt_.foot_radius), 0.3);

@@ -169,6 +169,9 @@ class WalkingBehavior : public RobotSoftware {
   double landingAxis(int k, double T, double ts, double& vel, double& acc) const noexcept;
   bool disturbed(double time) noexcept;  // the CoM velocity has left the last plan's prediction
   bool restep() const noexcept;          // the capture point is outside the foot that has just landed
+  // the leg odometry's and the motion capture's base velocities differ by more than bound (> 0),
+  // the robot planning from the estimate (replan_consistency, restep_consistency)
+  bool odometryDisagrees(double bound) const noexcept;
   // the planned footstep lies farther sideways than early_landing_travel from the lift-off point
   bool wideStep() const noexcept { return std::abs(landing_target_[1] - lift_start_[1]) > opt_.swing.early_landing_travel; }
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }

@@ -76,10 +76,11 @@ class Terrain {
   // when it is not near an edge, or when nothing within edge_search is
   Eigen::Vector2d keepOffEdges(double x, double y) const noexcept;
   // a footstep (x, y) lower by more than edge_height than the lift-off point (fx, fy) (a step
-  // down) with higher ground within foot_radius + drop_keepout of it: moved on, away from the lift-off
-  // point, by up to foot_radius + drop_keepout + one grid cell in 5 mm steps, to the first point
-  // clear of both that ground (within edge_height) and the edges; (x, y) itself when none is, or when the step is not down. A foot landing short of
-  // such a step meets the corner it steps from, and a point foot slides off a corner
+  // down) with higher ground within foot_radius + drop_keepout of it: moved on, away from the
+  // lift-off point, by up to foot_radius + drop_keepout + one grid cell in 5 mm steps, to the
+  // first point clear of both that ground (within edge_height) and the edges; (x, y) itself when
+  // none is, or when the step is not down. A foot landing short of such a step meets the corner
+  // it steps from, and a point foot slides off a corner
   Eigen::Vector2d keepBeyondDrop(double x, double y, double fx, double fy, double foot_radius) const noexcept;
   TerrainSurface& comSurface() noexcept { return surface_; }
   const TerrainSurface& comSurface() const noexcept { return surface_; }
