@@ -228,3 +228,11 @@ def test_estimator_drops_a_gyro_sample_whose_norm_overflows(hume_info):
     assert np.isfinite(R).all() and np.allclose(R @ R.T, np.eye(3))
     # the dropped sample does not count: the next one covers the 2 ms since the last good one
     assert np.allclose(R[:2, :2], [[np.cos(2e-3), -np.sin(2e-3)], [np.sin(2e-3), np.cos(2e-3)]], atol=1e-15)
+
+
+def test_cli_impossible_abort_landing_exits_2(tmp_path):
+    out = tmp_path / "run"
+    r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out), "--param", "abort_landing=0")
+    assert r.returncode == 2 and "abort_landing in (0, 1] s" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()

@@ -70,13 +70,14 @@ def test_terrain_crossing_in_the_realistic_world(tmp_path):
     """The realistic world (SEAs, latency, noise, estimator) steps up onto the platform and off it
     on about 97 % of the seeds (97.5 % of 200 in the `terrain` campaign, docs/experiments.md).
     One seed is a coin toss against any change of the noise stream, so this runs 36 seeds through
-    the campaign pool (14 s: crossings come at 10-13 s; 36 of 36 crossed when this was written)
+    the campaign pool (20 s: crossings come at 13.7-18.9 s in the campaign, 10-13 s before the
+    swing loops' deflection-rate damping, with which the robot trails its moving goal further)
     and asks for at least 29: at a 97.5 % rate it fails with P = 2e-6 (at 93.5 %, without the
     step-down keep-out: 0.002; at 90 %: 0.024), the former 77 % passes with P = 0.39 and 68 %
     with P = 0.07."""
     spec = tmp_path / "terrain.toml"
     spec.write_text('[campaign]\nname = "terrain-test"\nexperiment = "terrain"\nvariant = "realistic"\n'
-                    'runs = 36\nseed = 3\nduration = 14.0\n')
+                    'runs = 36\nseed = 3\nduration = 20.0\n')
     out = tmp_path / "campaign"
     r = subprocess.run([sys.executable, "-m", "wbosc.cli", "campaign", "run", str(spec), "--out", str(out), "--quiet"],
                        capture_output=True, text=True)

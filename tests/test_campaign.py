@@ -338,7 +338,7 @@ def test_builtin_specs_are_valid_and_listed():
     r = cli("campaign", "list")
     assert r.returncode == 0
     for name in ("push-envelope", "terrain", "long-balance", "model-error", "wedge-torque-error", "terrain-stairs",
-                 "terrain-slope", "terrain-rough", "terrain-slippery", "encoder-fault", "push-5"):
+                 "terrain-slope", "terrain-rough", "terrain-slippery", "encoder-fault", "push-5", "push-left"):
         assert name in r.stdout
         s = spec_mod.load(name)
         assert s.runs >= 20 and s.dumps()

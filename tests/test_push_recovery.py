@@ -171,8 +171,10 @@ def test_no_re_plan_while_the_odometry_and_the_motion_capture_disagree():
     """Between a frozen hip encoder and its flag the leg odometry's velocity is wrong, and it leaves
     the plan's prediction: without the consistency check (`replan_consistency` 0) the step is
     re-planned from it. The motion capture does not see that velocity, so with the check (the
-    default, 0.04 m/s) no re-plan starts before the flag. Four freezes (campaign runs of
-    `encoder-fault` that re-plan before the flag without the check); at most one may differ."""
+    default, 0.04 m/s) no re-plan starts before the flag. Four freezes: the first four hip freezes
+    of the `encoder-fault` campaign, in run order, that re-plan before the flag without the check
+    (runs 17, 23, 25, 27); at most one may differ (run 17 re-plans with it too: of the first eight
+    such runs, three do)."""
     from wbosc.experiments import balance
     from wbosc.sim import world as W
 
@@ -184,7 +186,7 @@ def test_no_re_plan_while_the_odometry_and_the_motion_capture_disagree():
         t_flag = flagged[0] if flagged else start + 0.6
         return [t for t in _replans(log, start) if t < t_flag]
 
-    cases = [(25, "l_hip", 1.844), (9, "l_hip", 2.117), (23, "r_hip", 1.678), (45, "r_hip", 1.727)]
+    cases = [(17, "r_hip", 1.611), (23, "r_hip", 1.678), (25, "l_hip", 1.844), (27, "r_hip", 1.634)]
     unchecked = [bool(replans_before_flag(*c, 0.0)) for c in cases]
     checked = [bool(replans_before_flag(*c, 0.04)) for c in cases]
     assert sum(unchecked) >= 3, unchecked
@@ -346,16 +348,63 @@ def test_no_restep_while_the_odometry_and_the_motion_capture_disagree():
     estimate at the end of a landing transition, where a foot's bounce can corrupt the leg
     odometry; while the odometry's and the motion capture's base velocities differ by more than
     the bound, the feet alternate. With a bound no real estimate meets (1 µm/s) no foot steps
-    again; with the check off the same pushes (16 N s rightward, realistic, three seeds) make the
-    landed foot step again (7 times when this was written)."""
+    again; with the check off the same pushes (16 N s leftward at 3.12 s, realistic, three seeds)
+    make the landed foot step again (9 times when this was written; before the swing loops'
+    deflection-rate damping the case was 16 N s rightward at 3.18 s). The step abort (`abort_margin`), which
+    answers some of these pushes a step earlier, is off here: this checks the re-step alone."""
     from wbosc.experiments import balance
 
     assert balance.parameters()["restep_consistency"] > 0.0  # on by default
-    push = [{"start": 3.18, "duration": 0.1, "force": [0.0, -160.0, 0.0]}]
+    push = [{"start": 3.12, "duration": 0.1, "force": [0.0, 160.0, 0.0]}]
     again = {}
     for bound in (0.0, 1e-6):
         again[bound] = sum(a for seed in (0, 1, 2)
                            for _, _, a in _restep_decisions(balance.simulate("realistic", seed=seed, duration=5.0, pushes=push,
-                                                                              params={"restep_consistency": bound})[0]))
+                                                                              params={"restep_consistency": bound,
+                                                                                      "abort_margin": -1.0})[0]))
     assert again[0.0] >= 2, again
     assert again[1e-6] == 0, again
+
+
+def test_a_step_whose_foot_could_only_land_beside_the_stance_foot_is_aborted():
+    """`abort_margin` (config/hume.toml): a leftward push just after the left foot lands carries
+    the capture point outward past it while the right foot lifts; that foot could only land
+    beside the left one (no crossing), and the left would step out a whole step later. The step
+    is aborted instead: the right foot is put back down and the left steps at once. 6.5 N s at
+    3.12 s in the realistic world: recovered with the abort on 6 of 6 seeds, fallen without it on
+    6 of 6 (three seeds here). What it buys over random pushes is a rate (docs/experiments.md)."""
+    from wbosc.experiments import balance
+
+    push = [{"start": 3.12, "duration": 0.1, "force": [0.0, 65.0, 0.0]}]
+    assert balance.parameters()["abort_margin"] >= 0.0  # on by default
+    on = [balance.simulate("realistic", seed=s, duration=6.0, pushes=push) for s in (0, 1, 2)]
+    off = [balance.simulate("realistic", seed=s, duration=6.0, pushes=push, params={"abort_margin": -1.0})
+           for s in (0, 1, 2)]
+    assert all(log["robot_step_aborts"][-1] == 1 and not fell for log, _, fell, _ in on)
+    assert all(log["robot_step_aborts"][-1] == 0 for log, _, _, _ in off)
+    assert sum(fell for _, _, fell, _ in off) >= 2
+
+
+def test_a_wide_stance_does_not_abort_and_undisturbed_stepping_never_meets_the_rule():
+    """The abort is taken only where the linear pendulum says the stance foot's own step then meets
+    the smaller outward CoM velocity. With the ideal world's wide stance (0.21 m) the aborted way
+    pivots on a far foot: a 7.5 N s leftward push at 3.18 s carries the capture point past the
+    margin outward of the stance foot while the right foot lifts, yet the step is not aborted and
+    the robot recovers (aborting on the margin alone felled it). Undisturbed runs are the same to
+    the last digit with the rule on and off."""
+    import numpy as np
+    from wbosc.experiments import balance
+
+    margin = balance.parameters()["abort_margin"]
+    push = [{"start": 3.18, "duration": 0.1, "force": [0.0, 75.0, 0.0]}]
+    log, _, fell, _ = balance.simulate("ideal", duration=6.0, pushes=push)
+    assert not fell and log["robot_step_aborts"][-1] == 0
+    # the margin was met: the capture point outward of the stance (left) foot in the right's lifting
+    c, v, lf = log["com_position"], log["com_velocity"], log["foot_position"][:, :3]
+    omega = np.sqrt(9.81 / (c[:, 2] - lf[:, 2] + 0.01))
+    lifting = (log["robot_phase"] == 3) & (log["robot_swing_left"] == 0) & (log["time"][:, 0] < 3.4)
+    assert np.max((c[:, 1] + v[:, 1] / omega - lf[:, 1])[lifting]) > margin + 0.005
+    for preset in ("ideal", "realistic"):
+        on = balance.simulate(preset, seed=1, duration=8.0)[0]
+        off = balance.simulate(preset, seed=1, duration=8.0, params={"abort_margin": -1.0})[0]
+        assert all(np.array_equal(on[k], off[k]) for k in on), preset

@@ -169,7 +169,8 @@ def test_rotor_friction_holds_below_the_threshold_and_damping_sets_the_final_spe
 
 def free_link_coast(deflection_damping, joint="r_knee", speed=3.0, duration=0.1):
     """The link of `joint` moving at `speed` with the torque loop asked for zero torque (a swing
-    joint in free motion, no gravity): returns the spring torques and the link's final speed."""
+    joint in free motion, no gravity): returns the spring torques, the link's final speed and the
+    largest motor torque the loop asked for (before the motor's limit)."""
     w = SeaWorld(lock_links=False, gravity=False)
     tc = w.cfg["torque_control"]
     ctls = []
@@ -183,13 +184,14 @@ def free_link_coast(deflection_damping, joint="r_knee", speed=3.0, duration=0.1)
     j = w.index(joint)
     w.d.qvel[w.dadr[j]] = speed
     w.seas[j].set_state(w.d.qpos[w.qadr[j]], speed)
-    taus = []
+    taus, asked = [], 0.0
     for _ in range(int(duration / w.dt)):
         for k, c in enumerate(ctls):
             w.motor[k] = c.update(0.0, w.spring_torque(k), w.seas[k].velocity, True, w.dt, w.d.qvel[w.dadr[k]])
+        asked = max(asked, abs(w.motor[j]))
         w.step()
         taus.append(w.spring_torque(j))
-    return np.array(taus), w.d.qvel[w.dadr[j]]
+    return np.array(taus), w.d.qvel[w.dadr[j]], asked
 
 
 def test_deflection_damping_leaves_a_moving_link_free():
@@ -197,12 +199,17 @@ def test_deflection_damping_leaves_a_moving_link_free():
     torque of up to −Kd q̇/(1 + Kp) (3.4 N·m at 3 rad/s on the right knee's swing gains), and the
     light lower leg stops within 0.1 s. Damping the deflection rate θ̇_m − q̇ instead leaves only the
     rotor's own friction and damping: the spring torque stays near the zero asked for and the leg
-    coasts."""
-    tau_m, v_m = free_link_coast(0.0)
-    tau_d, v_d = free_link_coast(1.0)
+    coasts. And the motor: at 3 rad/s the damping term alone, Kd q̇ = 177 N·m, asks for more than the
+    motor's 150 N·m limit (in a fast swing the loop saturates on it, docs/world.md), while damping
+    the deflection rate asks for a small fraction of it."""
+    tau_m, v_m, asked_m = free_link_coast(0.0)
+    tau_d, v_d, asked_d = free_link_coast(1.0)
     tc = W.default_world_config()["torque_control"]
     bound = tc["swing_kd_motor"][5] * 3.0 / (1 + tc["swing_kp"][5])
     assert 1.0 < np.abs(tau_m).max() < bound
     assert v_m < 0.2 * 3.0
     assert np.abs(tau_d).max() < 0.1 * np.abs(tau_m).max()
     assert v_d > 0.7 * 3.0
+    limit = W.default_world_config()["sea"]["motor_torque_limit"][5]
+    assert asked_m > limit
+    assert asked_d < 0.2 * limit

@@ -285,14 +285,15 @@ def test_steps_down_land_on_the_ground_not_on_the_corner():
     ground below (the foot's centre within 5 mm of its radius), not on the corner. Seed 79 is the
     `terrain` campaign's run that, without the keep-out, landed on the corner (x 1.198 m, 7.7 cm
     up at 11.8 s) and slid off it into a fall; seed 1 then landed 1.9 cm up, on the corner's
-    rounding. The assertion is on the keep-out's runs only: whether a run without it lands on the
-    corner depends on the noise stream."""
+    rounding (both before the swing loops' deflection-rate damping, which walks slower: 18 s now
+    covers the step down). The assertion is on the keep-out's runs only: whether a run without it
+    lands on the corner depends on the noise stream."""
     t = balance.terrain_world("platform")
     end = t["platform_start"] + t["platform_length"]
     r = hume().metadata["foot_sphere_radius"]
     assert balance.parameters("terrain")["drop_keepout"] > 0.0
     for seed in (79, 1):
-        log, timing, fell, steps = balance.simulate("realistic", seed=seed, duration=13.5,
+        log, timing, fell, steps = balance.simulate("realistic", seed=seed, duration=18.0,
                                                     params=balance.terrain_params("platform"))
         ph, left, fp = log["robot_phase"], log["robot_swing_left"], log["foot_position"]
         touchdowns = np.flatnonzero((ph[1:] == 5) & (ph[:-1] == 4)) + 1

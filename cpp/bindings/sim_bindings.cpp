@@ -358,7 +358,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<wbosc::WalkingTiming> wt(mod, "WalkingTiming");
   wt.def(nb::init<>());
 #define F(name) wt.def_rw(#name, &wbosc::WalkingTiming::name);
-  F(transition) F(lifting) F(landing) F(dual_support) F(max_late) F(plan_fraction) F(replan_velocity_error) F(replan_period) F(replan_until) F(replan_consistency) F(restep_margin) F(restep_consistency) F(release_time)
+  F(transition) F(lifting) F(landing) F(dual_support) F(max_late) F(plan_fraction) F(replan_velocity_error) F(replan_period) F(replan_until) F(replan_consistency) F(restep_margin) F(restep_consistency) F(abort_margin) F(abort_landing) F(release_time)
 #undef F
   nb::class_<wbosc::SwingOptions> sw(mod, "SwingOptions");
   sw.def(nb::init<>());

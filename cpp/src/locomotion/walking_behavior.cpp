@@ -20,7 +20,7 @@ const char* kNames[WalkingBehavior::kTelemetry] = {
     "estimator_status", "swing_x", "swing_y", "swing_z", "controller_rank_deficit",
     "gyro_only_quat_x", "gyro_only_quat_y", "gyro_only_quat_z", "gyro_only_quat_w",
     "mocap_only_quat_x", "mocap_only_quat_y", "mocap_only_quat_z", "mocap_only_quat_w", "fault_flags", "safe_state",
-    "plan_timing_shift", "position_innovation", "velocity_innovation", "swing_xy_fraction"};
+    "plan_timing_shift", "position_innovation", "velocity_innovation", "swing_xy_fraction", "step_aborts"};
 
 void setGains(Task& t, const TaskGains& g, int first) {
   for (int i = 0; i < t.dim(); ++i) {
@@ -80,6 +80,9 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options) : opt_(std::move(option
     if (g->kp.size() != n || g->ki.size() != n || g->kd.size() != n)
       throw std::invalid_argument("WalkingBehavior: dual gains need 4 entries (kp, ki, kd), single gains 6");
   }
+  if (!std::isfinite(opt_.timing.abort_margin) || !(opt_.timing.abort_landing > 0.0 && opt_.timing.abort_landing <= 1.0))
+    throw std::invalid_argument("WalkingBehavior: abort_margin must be a finite number of metres and abort_landing in (0, 1] s, got " +
+                                std::to_string(opt_.timing.abort_margin) + " and " + std::to_string(opt_.timing.abort_landing));
   WboscOptions wo;
   wo.dt = opt_.dt;
   wo.torque_limit = opt_.torque_limit_stance;
@@ -178,6 +181,7 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
     }
     case WalkPhase::kDual:
       dual_->resetIntegrals();
+      aborted_ = abort_used_ = false;
       break;
     default:
       break;
@@ -220,6 +224,50 @@ bool WalkingBehavior::restep() const noexcept {
   const double h = std::max(c[2] - (foot[2] - opt_.foot_radius), 0.3);
   const double side = swing_left_ ? 1.0 : -1.0;  // outward of that foot
   return side * (c[1] + v[1] / std::sqrt(pip_->gravity() / h) - foot[1]) > opt_.timing.restep_margin;
+}
+
+bool WalkingBehavior::abortStep(double t) const noexcept {
+  if (opt_.timing.abort_margin < 0.0 || odometryDisagrees(opt_.timing.restep_consistency)) return false;
+  const Eigen::Vector3d c = model_->comPosition(), v = model_->comVelocity();
+  const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
+  const double h = std::max(c[2] - (stance[2] - opt_.foot_radius), 0.3), w = std::sqrt(pip_->gravity() / h);
+  const double side = swing_left_ ? -1.0 : 1.0;  // outward of the stance foot
+  if (side * (c[1] + v[1] / w - stance[1]) <= opt_.timing.abort_margin) return false;
+  // Both ways on to the stance foot's own step, on the linear pendulum (from the state now; the
+  // double-support phases coast, as the planner's dual_time): on, the swinging foot lands at the
+  // nominal switch beside the stance foot (the reach box's inner bound) and along x where the
+  // planner's reversal rule puts it (x + ẋ coth(ω t′_x)/ω at the switch, within ±max_step_x), and
+  // the stance foot then swings over it; aborted, the swinging foot is down at its lift-off point
+  // after abort_landing (in the lift transition: at once) and the stance foot swings over it.
+  // Abort where that leaves the smaller CoM velocity when the stance foot lands (the smaller step
+  // it must take beyond the CoM): a wide stance makes the aborted way's pivot far and its
+  // divergence fast, and a diagonal push needs the swinging foot's step along x.
+  const WalkingTiming& T = opt_.timing;
+  const PlannerParams& P = opt_.planner.params;
+  auto pendulum = [w](Eigen::Vector2d& p, Eigen::Vector2d& dp, const Eigen::Vector2d& pivot, double dt) {
+    const double ch = std::cosh(w * dt), sh = std::sinh(w * dt);
+    const Eigen::Vector2d d = p - pivot;
+    p = pivot + d * ch + dp / w * sh;
+    dp = d * w * sh + dp * ch;
+  };
+  const double coast = 2 * T.transition + T.dual_support, swing = T.lifting + T.landing;
+  const Eigen::Vector2d foot = stance.head<2>(), lifted = lift_start_.head<2>();
+  Eigen::Vector2d pa = c.head<2>(), va = v.head<2>(), pb = pa, vb = va;
+  if (phase_ == WalkPhase::kLiftTransition) {
+    pendulum(pa, va, foot, std::max(0.0, T.transition - t) + swing);
+    pb += vb * T.transition;  // the other foot's lift transition, the swinging one still down
+  } else {
+    pendulum(pa, va, foot, std::max(0.0, T.lifting - t) + T.landing);
+    pendulum(pb, vb, foot, T.abort_landing);
+    pb += vb * coast;
+  }
+  const double reach_x = pa[0] + va[0] / (w * std::tanh(w * std::max(P.t_prime_x, 1e-3)));
+  const Eigen::Vector2d beside(std::clamp(reach_x, pa[0] - P.max_step_x, pa[0] + P.max_step_x),
+                               stance[1] - side * P.min_foot_separation);
+  pa += va * coast;
+  pendulum(pa, va, beside, swing);
+  pendulum(pb, vb, lifted, swing);
+  return vb.norm() < va.norm();
 }
 
 void WalkingBehavior::planStep(double time) noexcept {
@@ -467,9 +515,34 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
       if (released_ && t >= opt_.timing.dual_support) enter(WalkPhase::kLiftTransition, time);
       break;
     case WalkPhase::kLiftTransition:
-      if (t >= opt_.timing.transition) enter(WalkPhase::kLifting, time);
+      if (!abort_used_ && abortStep(t)) {
+        // the foot still on the ground could only land beside the stance foot: the other one lifts
+        ++aborts_;
+        abort_used_ = true;
+        swing_left_ = !swing_left_;
+        enter(WalkPhase::kLiftTransition, time);
+      } else if (t >= opt_.timing.transition) {
+        enter(WalkPhase::kLifting, time);
+      }
       break;
     case WalkPhase::kLifting:
+      if (!abort_used_ && abortStep(t)) {
+        // put the foot back down at its lift-off point, soon; the stance foot steps next
+        ++aborts_;
+        aborted_ = abort_used_ = true;
+        Task& swing = (swing_left_ ? *single_right_ : *single_left_).task(2);
+        swingReference(time, swing);
+        landing_target_ = Eigen::Vector3d(lift_start_[0], lift_start_[1],
+                                          terrain_->ground(lift_start_[0], lift_start_[1]) + opt_.foot_radius);
+        planned_ = true;
+        early_ = 0.0;
+        enter(WalkPhase::kLanding, time);  // starts the polynomial at the reference's position
+        landing_end_ = opt_.timing.abort_landing;
+        segment_velocity_ = swing.desired_velocity;
+        segment_acceleration_ = swing.desired_acceleration;
+        shapeLanding();
+        break;
+      }
       if (!planned_ && t >= opt_.timing.plan_fraction * opt_.timing.lifting) {
         planStep(time);
         if (opt_.swing.early_landing_travel >= 0.0 && t < opt_.timing.lifting &&
@@ -491,7 +564,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
     case WalkPhase::kLanding:
       if ((swing_contact && t >= 0.3 * landing_end_) || t >= landing_end_ + opt_.timing.max_late) {
         enter(WalkPhase::kLandTransition, time);
-      } else if (opt_.timing.replan_velocity_error > 0.0 && !swing_contact &&
+      } else if (opt_.timing.replan_velocity_error > 0.0 && !swing_contact && !aborted_ &&
                  time - last_check_ >= opt_.timing.replan_period && t <= opt_.timing.landing + early_ - opt_.timing.replan_until &&
                  disturbed(time)) {
         // re-plan from this state; the landing polynomial continues from the reference's
@@ -509,7 +582,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
     case WalkPhase::kLandTransition:
       if (t >= opt_.timing.transition) {
         ++steps_;
-        if (!restep()) swing_left_ = !swing_left_;
+        if (aborted_ || !restep()) swing_left_ = !swing_left_;
         enter(WalkPhase::kDual, time);
       }
       break;
@@ -574,6 +647,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   telemetry_[51] = state_->estimator().positionInnovation().head<2>().norm();
   telemetry_[52] = state_->estimator().velocityInnovation().head<2>().norm();
   telemetry_[53] = xy_fraction_;
+  telemetry_[54] = aborts_;
   telemetry_.segment<4>(40) = Eigen::Quaterniond(state_->estimator().gyroOnlyRotation()).coeffs();
   telemetry_.segment<4>(44) = Eigen::Quaterniond(state_->estimator().mocapOnlyRotation()).coeffs();
 }

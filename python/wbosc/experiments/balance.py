@@ -88,6 +88,8 @@ def walking_options(info, hume_cfg, params, height_map=None):
     tm.replan_consistency = params.get("replan_consistency", pl.get("replan_consistency", 0.0))
     tm.restep_margin = params.get("restep_margin", pl.get("restep_margin", -1.0))
     tm.restep_consistency = params.get("restep_consistency", pl.get("restep_consistency", 0.0))
+    tm.abort_margin = params.get("abort_margin", pl.get("abort_margin", -1.0))
+    tm.abort_landing = params.get("abort_landing", pl.get("abort_landing", 0.06))
     pp = _core.PlannerParams()
     pp.kappa_x, pp.kappa_y = params.get("kappa", pl["kappa"])
     pp.t_prime_x, pp.t_prime_y = params.get("t_prime", pl["t_prime"])
@@ -219,6 +221,8 @@ def metrics_from_log(log, timing, fell, steps):
             jumps.append(np.linalg.norm(vel[b, :2] - vel[a, :2]))
     out = {
         "steps": int(steps),
+        # steps aborted because their foot could only land beside the stance foot (abort_margin)
+        "step_aborts": int(log["robot_step_aborts"][-1]) if "robot_step_aborts" in log and len(t) else 0,
         "fell": bool(fell),
         "duration_s": float(timing["sim_time"]),
         "real_time_factor": float(timing["sim_time"] / max(timing["wall"], 1e-9)),
@@ -276,6 +280,7 @@ def parameters(mode: str = "balance") -> dict:
          "replan_consistency": pl.get("replan_consistency", 0.0),
          "restep_margin": pl.get("restep_margin", -1.0),
          "restep_consistency": pl.get("restep_consistency", 0.0),
+         "abort_margin": pl.get("abort_margin", -1.0), "abort_landing": pl.get("abort_landing", 0.06),
          "min_switch_velocity": pl.get("min_switch_velocity", 0.0), "max_extension": pl.get("max_extension", 0.1),
          "min_step_y": pl.get("min_step_y", 0.05), "max_step_y": pl.get("max_step_y", 0.40),
          "max_foot_separation": pl.get("max_foot_separation", 0.8),

@@ -66,6 +66,16 @@ struct WalkingTiming {
   // more than this (a touchdown's bounce corrupting the odometry the decision rests on); as
   // replan_consistency. 0 (or below): no check; nor with estimator.use_truth_state.
   double restep_consistency = 0.0;
+  // m (not in the paper): a push that carries the lateral capture point outward past the stance
+  // foot by more than this early in a step, when the swinging foot could only land beside the
+  // stance foot (no crossing), may abort the step: during the lift transition the other foot lifts
+  // instead; in the lifting, the foot is put back down at its lift-off point over abort_landing s
+  // (no re-plan), and the stance foot steps next. At most once per step. Only where the
+  // linear pendulum says the stance foot's own step then meets the smaller outward CoM velocity
+  // than after landing beside it (a wide stance: the aborted way pivots far from the CoM). As the
+  // re-step, not while the odometry and the motion capture disagree (restep_consistency). < 0: off.
+  double abort_margin = -1.0;
+  double abort_landing = 0.06;
   double release_time = 0.3;          // the robot takes its first step after this time
 };
 
@@ -152,7 +162,7 @@ class WalkingBehavior : public RobotSoftware {
   void tick(double time, const SensorReadings& readings, RobotCommand& command) noexcept override;
   void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override;
 
-  static constexpr int kTelemetry = 54;
+  static constexpr int kTelemetry = 55;
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   int steps() const { return steps_; }
@@ -169,6 +179,9 @@ class WalkingBehavior : public RobotSoftware {
   double landingAxis(int k, double T, double ts, double& vel, double& acc) const noexcept;
   bool disturbed(double time) noexcept;  // the CoM velocity has left the last plan's prediction
   bool restep() const noexcept;          // the capture point is outside the foot that has just landed
+  // the capture point is outward of the stance foot (abort_margin) and aborting the step (t s into
+  // the lift transition or the lifting) leaves the stance foot's own step the smaller outward velocity
+  bool abortStep(double t) const noexcept;
   // the leg odometry's and the motion capture's base velocities differ by more than bound (> 0),
   // the robot planning from the estimate (replan_consistency, restep_consistency)
   bool odometryDisagrees(double bound) const noexcept;
@@ -197,7 +210,9 @@ class WalkingBehavior : public RobotSoftware {
   Eigen::Vector3d segment_velocity_ = Eigen::Vector3d::Zero(), segment_acceleration_ = Eigen::Vector3d::Zero();
   int landed_foot_ = -1;
   bool swing_left_ = false, planned_ = false, released_ = false, started_ = false;
-  int steps_ = 0;
+  int steps_ = 0, aborts_ = 0;
+  bool aborted_ = false;              // this landing puts an aborted step down (no re-plan, no re-step)
+  bool abort_used_ = false;           // at most one abort between two double supports
   Eigen::Vector3d lift_start_ = Eigen::Vector3d::Zero(), landing_start_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d landing_target_ = Eigen::Vector3d::Zero(), touchdown_point_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d transition_force_ = Eigen::Vector3d::Zero();
