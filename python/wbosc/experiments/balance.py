@@ -343,9 +343,11 @@ def figures(log, metrics, folder) -> None:
 
 
 def _terrain_duration(variant: str | None) -> float:
-    """Long enough for the moving goal to take the CoM past the terrain's far end, and 8 s more."""
+    """Long enough for the moving goal to take the CoM past the terrain's far end, and 12 s more:
+    the realistic robot trails the goal by about 0.45 m (0.2 m before the swing loops damped the
+    deflection rate, with 8 s more; docs/world.md) and then stands."""
     t = terrain_params(terrain_kind(variant))
-    return float(max(25.0, math.ceil((t["goal_x_end"] - TERRAIN["goal_past_end"] + 0.1) / t["goal_speed"] + 8.0)))
+    return float(max(25.0, math.ceil((t["goal_x_end"] - TERRAIN["goal_past_end"] + 0.1) / t["goal_speed"] + 12.0)))
 
 
 def _experiment(mode: str, summary: str, duration: float, **kw) -> Experiment:
