@@ -219,20 +219,25 @@ bool WalkingBehavior::restep() const noexcept {
   // corrupt the leg odometry (0.39 m/s estimated against 0.22 true, push-envelope run 77): as the
   // re-plan, not while the odometry and the motion capture disagree; the feet alternate then
   if (odometryDisagrees(opt_.timing.restep_consistency)) return false;
+  double omega;  // outward of the foot that has just landed
+  return captureOutward(swingFootFrame(), swing_left_ ? 1.0 : -1.0, omega) > opt_.timing.restep_margin;
+}
+
+double WalkingBehavior::captureOutward(int foot_frame, double side, double& omega) const noexcept {
   const Eigen::Vector3d c = model_->comPosition(), v = model_->comVelocity();
-  const Eigen::Vector3d foot = model_->framePosition(swingFootFrame());  // the foot that has just landed
+  const Eigen::Vector3d foot = model_->framePosition(foot_frame);
   const double h = std::max(c[2] - (foot[2] - opt_.foot_radius), 0.3);
-  const double side = swing_left_ ? 1.0 : -1.0;  // outward of that foot
-  return side * (c[1] + v[1] / std::sqrt(pip_->gravity() / h) - foot[1]) > opt_.timing.restep_margin;
+  omega = std::sqrt(pip_->gravity() / h);
+  return side * (c[1] + v[1] / omega - foot[1]);
 }
 
 bool WalkingBehavior::abortStep(double t) const noexcept {
   if (opt_.timing.abort_margin < 0.0 || odometryDisagrees(opt_.timing.restep_consistency)) return false;
+  const double side = swing_left_ ? -1.0 : 1.0;  // outward of the stance foot
+  double w;
+  if (captureOutward(stanceFootFrame(), side, w) <= opt_.timing.abort_margin) return false;
   const Eigen::Vector3d c = model_->comPosition(), v = model_->comVelocity();
   const Eigen::Vector3d stance = model_->framePosition(stanceFootFrame());
-  const double h = std::max(c[2] - (stance[2] - opt_.foot_radius), 0.3), w = std::sqrt(pip_->gravity() / h);
-  const double side = swing_left_ ? -1.0 : 1.0;  // outward of the stance foot
-  if (side * (c[1] + v[1] / w - stance[1]) <= opt_.timing.abort_margin) return false;
   // Both ways on to the stance foot's own step, on the linear pendulum (from the state now; the
   // double-support phases coast, as the planner's dual_time): on, the swinging foot lands at the
   // nominal switch beside the stance foot (the reach box's inner bound) and along x where the
@@ -397,6 +402,16 @@ void WalkingBehavior::shapeLifting() noexcept {
   }
 }
 
+void WalkingBehavior::landFromLifting(double time, double landing_end) noexcept {
+  Task& swing = (swing_left_ ? *single_right_ : *single_left_).task(2);
+  swingReference(time, swing);
+  enter(WalkPhase::kLanding, time);  // starts the polynomial at the reference's position
+  landing_end_ = landing_end;
+  segment_velocity_ = swing.desired_velocity;
+  segment_acceleration_ = swing.desired_acceleration;
+  shapeLanding();
+}
+
 void WalkingBehavior::swingReference(double time, Task& swing) noexcept {
   const double t = time - phase_start_;
   swing.desired_velocity.setZero();
@@ -530,17 +545,11 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
         // put the foot back down at its lift-off point, soon; the stance foot steps next
         ++aborts_;
         aborted_ = abort_used_ = true;
-        Task& swing = (swing_left_ ? *single_right_ : *single_left_).task(2);
-        swingReference(time, swing);
         landing_target_ = Eigen::Vector3d(lift_start_[0], lift_start_[1],
                                           terrain_->ground(lift_start_[0], lift_start_[1]) + opt_.foot_radius);
         planned_ = true;
         early_ = 0.0;
-        enter(WalkPhase::kLanding, time);  // starts the polynomial at the reference's position
-        landing_end_ = opt_.timing.abort_landing;
-        segment_velocity_ = swing.desired_velocity;
-        segment_acceleration_ = swing.desired_acceleration;
-        shapeLanding();
+        landFromLifting(time, opt_.timing.abort_landing);
         break;
       }
       if (!planned_ && t >= opt_.timing.plan_fraction * opt_.timing.lifting) {
@@ -548,14 +557,8 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
         if (opt_.swing.early_landing_travel >= 0.0 && t < opt_.timing.lifting &&
             (leading_ || wideStep())) {
           // a wide step: the landing polynomial starts now, from the lifting reference's state
-          Task& swing = (swing_left_ ? *single_right_ : *single_left_).task(2);
-          swingReference(time, swing);
           early_ = opt_.timing.lifting - t;
-          enter(WalkPhase::kLanding, time);  // starts the polynomial at the reference's position
-          landing_end_ += early_;
-          segment_velocity_ = swing.desired_velocity;
-          segment_acceleration_ = swing.desired_acceleration;
-          shapeLanding();
+          landFromLifting(time, landing_end_ + early_);
           break;
         }
       }

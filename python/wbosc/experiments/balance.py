@@ -222,7 +222,7 @@ def metrics_from_log(log, timing, fell, steps):
     out = {
         "steps": int(steps),
         # steps aborted because their foot could only land beside the stance foot (abort_margin)
-        "step_aborts": int(log["robot_step_aborts"][-1]) if "robot_step_aborts" in log and len(t) else 0,
+        "step_aborts": int(log["robot_step_aborts"][-1]) if len(t) else 0,
         "fell": bool(fell),
         "duration_s": float(timing["sim_time"]),
         "real_time_factor": float(timing["sim_time"] / max(timing["wall"], 1e-9)),

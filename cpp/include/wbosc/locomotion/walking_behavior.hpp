@@ -182,6 +182,11 @@ class WalkingBehavior : public RobotSoftware {
   // the capture point is outward of the stance foot (abort_margin) and aborting the step (t s into
   // the lift transition or the lifting) leaves the stance foot's own step the smaller outward velocity
   bool abortStep(double t) const noexcept;
+  // the lateral capture point's offset outward (side ±1) of a foot, and ω = √(g/h) above that foot
+  double captureOutward(int foot_frame, double side, double& omega) const noexcept;
+  // the landing starts now, from the lifting reference's position, velocity and acceleration,
+  // ending landing_end s on (landing_target_ set; the wide step's early landing, an aborted step)
+  void landFromLifting(double time, double landing_end) noexcept;
   // the leg odometry's and the motion capture's base velocities differ by more than bound (> 0),
   // the robot planning from the estimate (replan_consistency, restep_consistency)
   bool odometryDisagrees(double bound) const noexcept;
