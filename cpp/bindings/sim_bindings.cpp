@@ -370,6 +370,12 @@ void bindSim(nb::module_& mod) {
 #define F(name) fc.def_rw(#name, &wbosc::FootChoiceOptions::name);
   F(restep_margin) F(restep_consistency) F(abort_margin) F(abort_landing)
 #undef F
+  nb::class_<wbosc::DcmOptions> dc(mod, "DcmOptions");
+  dc.def(nb::init<>());
+#define F(name) dc.def_rw(#name, &wbosc::DcmOptions::name);
+  F(step_width) F(goal_gain) F(max_goal_step) F(offset_weight) F(step_weight) F(timing_weight) F(min_landing)
+  F(max_landing) F(timing_samples) F(timing_refinements) F(retarget_step) F(retarget_time)
+#undef F
   nb::class_<wbosc::SwingOptions> sw(mod, "SwingOptions");
   sw.def(nb::init<>());
 #define F(name) sw.def_rw(#name, &wbosc::SwingOptions::name);
@@ -388,7 +394,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<WalkingOptions> wo(mod, "WalkingOptions");
   wo.def(nb::init<>());
 #define F(name) wo.def_rw(#name, &WalkingOptions::name);
-  F(urdf) F(step_strategy) F(armature) F(timing) F(replanning) F(foot_choice) F(swing) F(planner) F(estimator) F(terrain) F(terrain_options) F(dual_gains)
+  F(urdf) F(step_strategy) F(armature) F(timing) F(replanning) F(foot_choice) F(dcm) F(swing) F(planner) F(estimator) F(terrain) F(terrain_options) F(dual_gains)
   F(single_gains) F(torque_limit_stance) F(dt) F(foot_radius) F(first_swing_left) F(faults)
 #undef F
   nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")

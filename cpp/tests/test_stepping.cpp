@@ -1,5 +1,6 @@
 // The stepping rules on hand-built situations: the swing trajectory's shapes, the foothold
-// filter, and the phase-space stepper's decisions (plan, re-plan, wide step, re-step, abort),
+// filter, the phase-space stepper's decisions (plan, re-plan, wide step, re-step, abort) and the
+// DCM stepper's (its periodic gait, timing adaptation, re-plan, re-step, swapped feet),
 // each from a StepContext written here, no simulation. Every decision, and every swing and
 // foothold computation, on the rules config/hume.toml switches on runs with the heap
 // allocation counter on: the stepping decisions are real-time safe (allocate nothing).
@@ -10,6 +11,7 @@
 
 #include "alloc_counter.hpp"
 #include "check.hpp"
+#include "wbosc/locomotion/dcm_stepper.hpp"
 #include "wbosc/locomotion/foothold_filter.hpp"
 #include "wbosc/locomotion/phase_space_stepper.hpp"
 #include "wbosc/locomotion/swing_trajectory.hpp"
@@ -303,6 +305,150 @@ void stepperRules(long& allocations) {
   allocations += scope.allocations();
 }
 
+
+// The DCM stepper on the linear pendulum it assumes: each step solved at lift-off for a fixed
+// swing, the CoM flowed about the stance foot for the swing and coasting through the double
+// support, the footstep then the pivot. From a standstill, steps converge to the nominal gait (step
+// L along x, feet W apart); on that gait a plan mid-lifting keeps the nominal switch and footstep.
+void dcmRules(long& allocations) {
+  WalkingTiming timing;
+  FootChoiceOptions choice;
+  choice.restep_margin = 0.01;
+  choice.restep_consistency = 0.04;
+  choice.abort_margin = 0.01;
+  ReplanOptions replan;
+  replan.replan_until = 0.0;
+  replan.replan_consistency = 0.04;
+  StepPlanningOptions planning;
+  planning.params.dual_time = 0.064;
+  planning.params.max_step_x = 0.5;
+  planning.params.max_foot_separation = 0.8;
+  const double L = 0.1, v_goal = L / (timing.lifting + timing.landing + planning.params.dual_time);
+  planning.goal_speed = v_goal;
+  planning.goal_x_end = 1e3;
+  DcmOptions dcm;
+  dcm.step_width = 0.2;
+  dcm.goal_gain = 0.0;  // steps of exactly the goal's speed times the period
+  Terrain terrain = makeTerrain([](double, double) { return 0.0; });
+  const double g = 9.81, h = 0.9, w = std::sqrt(g / h), Ts = timing.lifting + timing.landing;
+  alloc_counter::Scope scope;
+  {
+    // the offset in closed form without the coast: L/(e^{ωT} − 1) and −side W/(1 + e^{ωT})
+    StepPlanningOptions no_coast = planning;
+    no_coast.params.dual_time = 0.0;
+    const DcmStepper s(timing, replan, choice, no_coast, dcm, 0.01, terrain);
+    const Eigen::Vector2d b = s.nominalOffset(w, L, 0.0, 1);
+    CHECK_NEAR(b[0], L / (std::exp(w * Ts) - 1.0), 1e-12);
+    CHECK_NEAR(b[1], -dcm.step_width / (1.0 + std::exp(w * Ts)), 1e-12);
+  }
+  DcmStepper s(timing, replan, choice, planning, dcm, 0.01, terrain);
+  StepContext c;
+  c.com = Eigen::Vector3d(0.0, 0.0, h);  // h above the ground: the feet's centres at z = 0.01, radius 0.01
+  Eigen::Vector2d p(0.0, 0.0), v(0.0, 0.0), pivot(0.0, -0.1);
+  int side = 1;  // the left foot swings first; the right is the pivot
+  c.time = timing.release_time;
+  Eigen::Vector2d last_step = Eigen::Vector2d::Zero();
+  for (int k = 0; k < 30; ++k) {
+    c.com.head<2>() = p;
+    c.com_velocity.head<2>() = v;
+    c.stance_foot = Eigen::Vector3d(pivot[0], pivot[1], 0.01);
+    const DcmStepper::Solution sol = s.solve(c, c.stance_foot, side, Ts, Ts, Ts);
+    last_step = sol.footstep - pivot;
+    linearPendulumFlow(p, v, pivot, w, Ts);
+    p += v * planning.params.dual_time;
+    c.time += Ts + planning.params.dual_time;
+    pivot = sol.footstep;
+    side = -side;
+  }
+  CHECK_NEAR(last_step[0], L, 1e-9);
+  CHECK_NEAR(std::abs(last_step[1]), dcm.step_width, 1e-9);
+  // on that gait, 70 % into the lifting, with the timing free: the nominal switch and footstep
+  {
+    Eigen::Vector2d pa = p, va = v;
+    const double ta = 0.7 * timing.lifting;
+    linearPendulumFlow(pa, va, pivot, w, ta);
+    c.com.head<2>() = pa;
+    c.com_velocity.head<2>() = va;
+    c.stance_foot = Eigen::Vector3d(pivot[0], pivot[1], 0.01);
+    c.time += ta;
+    const DcmStepper::Solution sol = s.solve(c, c.stance_foot, side, timing.lifting - ta + dcm.min_landing, Ts - ta,
+                                             timing.lifting - ta + dcm.max_landing);
+    CHECK_NEAR(sol.time_to_switch, Ts - ta, 1e-12);
+    CHECK((sol.footstep - (pivot + Eigen::Vector2d(L, side * dcm.step_width))).norm() < 1e-9);
+    CHECK(sol.offset_error < 1e-9 && !sol.clamped);
+    CHECK(sol.evaluations == 1 + dcm.timing_samples + 2 + dcm.timing_refinements);
+    // pushed along the swing side beyond the reach box: the foot lands sooner, the DCM has
+    // diverged less, the cost is lower than with the nominal switch
+    StepContext pushed = c;
+    pushed.com_velocity[1] += side * 1.2;
+    const DcmStepper::Solution adapted = s.solve(pushed, pushed.stance_foot, side, timing.lifting - ta + dcm.min_landing,
+                                                 Ts - ta, timing.lifting - ta + dcm.max_landing);
+    const DcmStepper::Solution fixed = s.solve(pushed, pushed.stance_foot, side, Ts - ta, Ts - ta, Ts - ta);
+    CHECK(fixed.clamped);
+    CHECK(adapted.time_to_switch < fixed.time_to_switch - 0.02);
+    CHECK(adapted.cost < fixed.cost && adapted.offset_error < fixed.offset_error);
+    CHECK_NEAR(adapted.time_to_switch, timing.lifting - ta + dcm.min_landing, 1e-9);  // as soon as it may
+  }
+  // ---- the decisions in a step: pushed forward, the foot lands ahead of the stance foot
+  {
+    DcmStepper d(timing, replan, choice, StepPlanningOptions{}, dcm, 0.01, terrain);
+    StepContext st = standing(StepEvent::kLiftoff, WalkPhase::kLifting, 0.0);
+    CHECK(d.decide(st).action == A::kNone);  // plan_at_liftoff is off
+    st = standing(StepEvent::kLifting, WalkPhase::kLifting, replan.plan_fraction * timing.lifting);
+    const StepDecision plan = d.decide(st);
+    CHECK(plan.action == A::kPlan);
+    CHECK(plan.landing_end >= dcm.min_landing - 1e-12 && plan.landing_end <= dcm.max_landing + 1e-12);
+    CHECK(plan.target[1] >= -0.1 + StepPlanningOptions{}.params.min_foot_separation - 1e-12);  // no crossing
+    CHECK(d.decide(st).action == A::kNone);  // once
+    const StepDecision start = d.decide(standing(StepEvent::kLandingStart, WalkPhase::kLanding, 0.0));
+    CHECK(start.action == A::kPlan && (start.target - plan.target).norm() < 1e-12);
+    // in the landing, solved again every replan_period: the same state, no new segment; a push
+    // forward, a new one further forward; not from a faulted estimate, nor before replan_period
+    StepContext l = standing(StepEvent::kLanding, WalkPhase::kLanding, 0.02);
+    Eigen::Vector2d pl = st.com.head<2>(), vl = st.com_velocity.head<2>();  // as the pendulum predicted
+    linearPendulumFlow(pl, vl, st.stance_foot.head<2>(), std::sqrt(g / 0.9), l.time - st.time);
+    l.com.head<2>() = pl;
+    l.com_velocity.head<2>() = vl;
+    CHECK(d.decide(l).action == A::kNone);
+    l.time += replan.replan_period;
+    l.phase_time += replan.replan_period;
+    l.com_velocity[0] += 0.4;
+    l.velocity_faulted = true;
+    CHECK(d.decide(l).action == A::kNone);
+    l.velocity_faulted = false;
+    const StepDecision r = d.decide(l);
+    CHECK(r.action == A::kRetarget);
+    CHECK(r.target[0] > plan.target[0] + 0.05);
+    CHECK(d.decide(l).action == A::kNone);  // not again before replan_period
+    CHECK(d.lastPlan().footstep[0] == r.target[0]);
+  }
+  // ---- re-step and swapped feet: the rules of the phase-space stepper's foot choice, on the DCM
+  {
+    DcmStepper d(timing, replan, choice, StepPlanningOptions{}, dcm, 0.01, terrain);
+    StepContext t = standing(StepEvent::kTouchdown, WalkPhase::kLandTransition, timing.transition);
+    CHECK(!d.decide(t).step_again);
+    t.com = Eigen::Vector3d(0.0, 0.08, 0.9);
+    t.com_velocity = Eigen::Vector3d(0.0, 0.3, 0.0);  // the DCM outside the landed (left) foot
+    CHECK(d.decide(t).step_again);
+    t.odometry_disagreement = 0.05;
+    CHECK(!d.decide(t).step_again);
+    // the lift transition: the DCM outward of the stance (right) foot, falling toward it
+    StepContext lt = standing(StepEvent::kLiftTransition, WalkPhase::kLiftTransition, 0.01);
+    CHECK(d.decide(lt).action == A::kNone);  // swaying toward it but inside: the left foot lifts
+    lt.com = Eigen::Vector3d(0.0, -0.06, 0.9);
+    lt.com_velocity = Eigen::Vector3d(0.0, -0.5, 0.0);
+    CHECK(d.swapFeet(lt));
+    CHECK(d.decide(lt).action == A::kSwapFeet && d.aborts() == 1);
+    CHECK(d.decide(lt).action == A::kNone);  // once per double support
+    (void)d.decide(standing(StepEvent::kDualSupport, WalkPhase::kDual, 0.0));
+    CHECK(d.decide(lt).action == A::kSwapFeet);
+    FootChoiceOptions off = choice;
+    off.abort_margin = -1.0;
+    CHECK(!DcmStepper(timing, replan, off, StepPlanningOptions{}, dcm, 0.01, terrain).swapFeet(lt));
+  }
+  allocations += scope.allocations();
+}
+
 }  // namespace
 
 int main() {
@@ -318,6 +464,7 @@ int main() {
   landingClearsEdges(allocations);
   footholds(allocations);
   stepperRules(allocations);
+  dcmRules(allocations);
   std::printf("allocations in the stepping decisions, swing and foothold computations: %ld\n", allocations);
   CHECK(allocations == 0);
   TEST_MAIN_END();

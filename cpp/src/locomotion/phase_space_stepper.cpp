@@ -119,19 +119,12 @@ bool PhaseSpaceStepper::disturbed(const StepContext& c) noexcept {
 
 double PhaseSpaceStepper::captureOutward(const StepContext& c, const Eigen::Vector3d& foot, double side,
                                          double& omega) const noexcept {
-  const double h = std::max(c.com[2] - (foot[2] - foothold_.footRadius()), 0.3);
-  omega = std::sqrt(pip_.gravity() / h);
-  return side * (c.com[1] + c.com_velocity[1] / omega - foot[1]);
+  return lateralCaptureOutward(c, foot, side, foothold_.footRadius(), pip_.gravity(), omega);
 }
 
 bool PhaseSpaceStepper::restep(const StepContext& c) const noexcept {
-  if (choice_.restep_margin < 0.0) return false;
-  // the decision rests on the velocity estimate just after a touchdown, when a foot's bounce can
-  // corrupt the leg odometry: as the re-plan, not while the odometry and the motion capture
-  // disagree; the feet alternate then
-  if (odometryDisagrees(c, choice_.restep_consistency)) return false;
-  double omega;  // outward of the foot that has just landed (the swing foot of this step)
-  return captureOutward(c, c.swing_foot, c.swing_left ? 1.0 : -1.0, omega) > choice_.restep_margin;
+  return captureOutsideLandedFoot(c, choice_.restep_margin, choice_.restep_consistency, foothold_.footRadius(),
+                                  pip_.gravity());
 }
 
 bool PhaseSpaceStepper::abortStep(const StepContext& c) const noexcept {
@@ -187,8 +180,7 @@ void PhaseSpaceStepper::plan(const StepContext& c) noexcept {
   const double rest_lifting = landing ? 0.0 : std::max(0.0, T.lifting - t_plan);
   p.min_time_to_switch = rest_lifting + planning_.params.min_time_to_switch;
   const double elapsed = std::max(0.0, c.time - T.release_time);
-  p.goal_x = planning_.params.goal_x + planning_.goal_speed * elapsed;
-  if (planning_.goal_speed > 0) p.goal_x = std::min(p.goal_x, planning_.goal_x_end);
+  p.goal_x = goalX(planning_, elapsed);
   const PipState now{com[0], vcom[0], com[1], vcom[1]};
   // the pendulum's pivot is the ground under the stance foot
   const Eigen::Vector3d pivot(stance[0], stance[1], stance[2] - foothold_.footRadius());

@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string_view>
 
+#include "wbosc/locomotion/dcm_stepper.hpp"
 #include "wbosc/locomotion/phase_space_stepper.hpp"
 
 namespace wbosc {
@@ -62,7 +63,9 @@ static_assert(named(T::kPhase, "phase") && named(T::kSwingLeft, "swing_left") &&
 std::unique_ptr<StepStrategy> makeStepStrategy(const WalkingOptions& o, const Terrain& terrain) {
   if (o.step_strategy == "phase_space")
     return std::make_unique<PhaseSpaceStepper>(o.timing, o.replanning, o.foot_choice, o.planner, o.foot_radius, terrain);
-  throw std::invalid_argument("WalkingBehavior: unknown step_strategy '" + o.step_strategy + "' (known: phase_space)");
+  if (o.step_strategy == "dcm")
+    return std::make_unique<DcmStepper>(o.timing, o.replanning, o.foot_choice, o.planner, o.dcm, o.foot_radius, terrain);
+  throw std::invalid_argument("WalkingBehavior: unknown step_strategy '" + o.step_strategy + "' (known: phase_space, dcm)");
 }
 
 const char* WalkingBehavior::telemetryName(int i) { return kNames[i]; }

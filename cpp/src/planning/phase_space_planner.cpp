@@ -121,21 +121,25 @@ void PhaseSpacePlanner::solveAt(const PipState& now, const Eigen::Vector3d& stan
   // goal bias: x_p = x_reversal + κ (x_switch − x_goal)
   foot[0] += std::clamp(p.kappa_x * (sw.x - p.goal_x), -p.max_goal_bias, p.max_goal_bias);
   foot[1] += std::clamp(p.kappa_y * (sw.y - p.goal_y), -p.max_goal_bias, p.max_goal_bias);
-  // the closest reachable step
+  out.footstep = reachableStep(foot, Eigen::Vector2d(sw.x, sw.y), stance.head<2>(), swing_side, p, out.reach_violation);
+  out.clamped = out.reach_violation > 1e-12;
+}
+
+Eigen::Vector2d reachableStep(Eigen::Vector2d foot, const Eigen::Vector2d& com, const Eigen::Vector2d& stance,
+                              int swing_side, const PlannerParams& p, double& violation) noexcept {
   const Eigen::Vector2d raw = foot;
-  foot[0] = std::clamp(foot[0], sw.x - p.max_step_x, sw.x + p.max_step_x);
-  const double lateral = std::clamp(swing_side * (foot[1] - sw.y), p.min_step_y, p.max_step_y);
-  foot[1] = sw.y + swing_side * lateral;
+  foot[0] = std::clamp(foot[0], com[0] - p.max_step_x, com[0] + p.max_step_x);
+  const double lateral = std::clamp(swing_side * (foot[1] - com[1]), p.min_step_y, p.max_step_y);
+  foot[1] = com[1] + swing_side * lateral;
   const double separation = std::clamp(swing_side * (foot[1] - stance[1]), p.min_foot_separation, p.max_foot_separation);
   foot[1] = stance[1] + swing_side * separation;
   // and forward or back at most the feet's distance from the stance foot: the bounds above follow
   // the switch state, which diverges (10^7 m in 0.3 s) once the CoM falls toward the stance foot's
-  // height; only such states meet this bound (the terrain campaign's 200 runs end the same with it)
+  // height; only such states meet this bound
   foot[0] = std::clamp(foot[0], stance[0] - p.max_foot_separation, stance[0] + p.max_foot_separation);
-  out.reach_violation = (foot - raw).norm();
-  if (!std::isfinite(out.reach_violation)) out.reach_violation = 1e9;
-  out.clamped = out.reach_violation > 1e-12;
-  out.footstep = foot;
+  violation = (foot - raw).norm();
+  if (!std::isfinite(violation)) violation = 1e9;
+  return foot;
 }
 
 PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch,

@@ -59,7 +59,7 @@ def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397, shift=START_SHIFT):
 # (walking_options.hpp): a key is a C++ field's name; a field the table does not set keeps its C++
 # default, the only default. [planner] sets PlannerParams (its kappa and t_prime pairs are the x and
 # y values; paper_* and eigenvalues_* are Table II's values, kept for the stability check).
-HUME_TABLES = {"timing": "timing", "replanning": "replanning", "foot_choice": "foot_choice", "swing": "swing",
+HUME_TABLES = {"timing": "timing", "replanning": "replanning", "foot_choice": "foot_choice", "dcm": "dcm", "swing": "swing",
                "terrain_perception": "terrain_options", "estimator": "estimator", "planner": "planner.params"}
 _PLANNER_PAIRS = {"kappa", "t_prime"}
 _PLANNER_REFERENCE = {"paper_kappa", "paper_t_prime", "eigenvalues_x", "eigenvalues_y"}
@@ -75,6 +75,8 @@ STEPPING_PARAMS = {
     "min_landing_time": ("planner.params", "min_time_to_switch"),
     "pivot_at_footstep": ("planner", "pivot_at_footstep"),
     "step_strategy": ("", "step_strategy"),
+    **{f"dcm_{n}": ("dcm", n) for n in ("step_width", "goal_gain", "max_goal_step", "offset_weight", "step_weight",
+                                        "timing_weight", "min_landing", "max_landing")},
     "settle_time": ("estimator", "settle_time"),
     "swing_clearance": ("swing", "clearance"), "swing_reach": ("swing", "reach"), "swing_quintic": ("swing", "quintic"),
     "path_clearance": ("swing", "path_clearance"),

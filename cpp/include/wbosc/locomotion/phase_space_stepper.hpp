@@ -44,9 +44,7 @@ class PhaseSpaceStepper final : public StepStrategy {
   // the stance foot's own step the smaller CoM velocity
   bool abortStep(const StepContext& c) const noexcept;
   // the odometry and the motion capture disagree by more than bound (> 0)
-  static bool odometryDisagrees(const StepContext& c, double bound) noexcept {
-    return bound > 0.0 && c.odometry_disagreement > bound;
-  }
+  static bool odometryDisagrees(const StepContext& c, double bound) noexcept { return wbosc::odometryDisagrees(c, bound); }
 
  private:
   void plan(const StepContext& c) noexcept;   // target_, landing_end_, record_ from the state now

@@ -23,10 +23,14 @@
 // 30 % of it) or landing_end + WalkingTiming::max_late s.
 //
 // Implementations: PhaseSpaceStepper (phase_space_stepper.hpp: the paper's planner and its
-// re-planning, re-step and abort rules). docs/stepping.md shows how to add another.
+// re-planning, re-step and abort rules) and DcmStepper (dcm_stepper.hpp: the divergent component
+// of motion with step timing adaptation). docs/stepping.md shows how to add another.
 #pragma once
 
 #include <Eigen/Core>
+
+#include <algorithm>
+#include <cmath>
 
 namespace wbosc {
 
@@ -71,6 +75,33 @@ struct StepPlanRecord {
   double extension = 0.0, timing_shift = 0.0;  // s
   double goal_x = 0.0;                 // m: the goal it was made for
 };
+
+// ω = √(g/h) of the linear pendulum on a foot sphere of radius r centred at `foot`, h the CoM's
+// height above the ground under that foot (at least 0.3 m)
+inline double pendulumOmega(const StepContext& c, const Eigen::Vector3d& foot, double r, double g) noexcept {
+  return std::sqrt(g / std::max(c.com[2] - (foot[2] - r), 0.3));
+}
+// The lateral capture point's (the DCM's) offset outward (side ±1) of that foot,
+// side (y + ẏ/ω − y_foot) (m), and its omega
+inline double lateralCaptureOutward(const StepContext& c, const Eigen::Vector3d& foot, double side, double r, double g,
+                                    double& omega) noexcept {
+  omega = pendulumOmega(c, foot, r, g);
+  return side * (c.com[1] + c.com_velocity[1] / omega - foot[1]);
+}
+// the odometry and the motion capture disagree by more than bound (> 0; m/s)
+inline bool odometryDisagrees(const StepContext& c, double bound) noexcept {
+  return bound > 0.0 && c.odometry_disagreement > bound;
+}
+// The re-step rule (FootChoiceOptions): at touchdown, the lateral capture point lies outside the
+// foot that has just landed (this step's swing foot) by more than margin (< 0: never), unless the
+// odometry and the motion capture disagree by more than consistency (the velocity the decision
+// rests on is then a touchdown bounce's)
+inline bool captureOutsideLandedFoot(const StepContext& c, double margin, double consistency, double r,
+                                     double g) noexcept {
+  if (margin < 0.0 || odometryDisagrees(c, consistency)) return false;
+  double omega;
+  return lateralCaptureOutward(c, c.swing_foot, c.swing_left ? 1.0 : -1.0, r, g, omega) > margin;
+}
 
 class StepStrategy {
  public:

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -81,6 +82,34 @@ struct FootChoiceOptions {
   double abort_landing = 0.06;
 };
 
+// The DCM stepper's footstep and timing law (dcm_stepper.hpp, docs/stepping.md; m, s, weights in
+// the units that make each cost term dimensionless)
+struct DcmOptions {
+  double step_width = 0.12;           // m: the nominal lateral distance between the feet
+  // the goal: the nominal step along x is the goal's own speed times the step period plus
+  // goal_gain times the DCM's distance from the goal, this part at most max_goal_step (m) per step;
+  // along y goal_gain times the gait's centre line's distance from goal_y, as much at most
+  double goal_gain = 0.2;
+  double max_goal_step = 0.05;
+  // the footstep and switch time minimise
+  //   offset_weight |b − b_nom|² + step_weight |u − u_nom|² + timing_weight (T − T_nom)²
+  // (b: the DCM's offset from the footstep u when it becomes the pivot; u_nom: the stance foot plus
+  // the nominal step; T: the switch time), u within the planner's reach box (PlannerParams)
+  double offset_weight = 1000.0;      // 1/m²
+  double step_weight = 1.0;           // 1/m²
+  double timing_weight = 400.0;       // 1/s²; < 0: no timing adaptation (the nominal switch)
+  double min_landing = 0.08;          // s: the landing phase's shortest ...
+  double max_landing = 0.22;          // s: ... and longest duration
+  int timing_samples = 12;            // switch times sampled over the window, then golden section
+  int timing_refinements = 10;
+  // in the landing, the step is solved again every ReplanOptions::replan_period s (until
+  // replan_until s before the switch, not while the velocity estimate is flagged or the odometry
+  // and the motion capture disagree: replan_consistency); the landing takes a new segment where the
+  // footstep moved more than retarget_step (m) or the switch more than retarget_time (s)
+  double retarget_step = 0.01;
+  double retarget_time = 0.01;
+};
+
 // the swing foot's path: a rise at fixed x, y to an apex, then a polynomial to the landing point
 struct SwingOptions {
   double lift_height = 0.06;          // m: apex above the lift-off ground, at least
@@ -114,6 +143,15 @@ struct StepPlanningOptions {
   double goal_x_end = 0.0;            // m: ... until it reaches this x (with goal_speed > 0)
 };
 
+// the goal's x (m) `elapsed` s after the release, and its speed then (m/s)
+inline double goalX(const StepPlanningOptions& p, double elapsed) noexcept {
+  const double x = p.params.goal_x + p.goal_speed * elapsed;
+  return p.goal_speed > 0 ? std::min(x, p.goal_x_end) : x;
+}
+inline double goalSpeed(const StepPlanningOptions& p, double elapsed) noexcept {
+  return p.goal_speed > 0 && p.params.goal_x + p.goal_speed * elapsed < p.goal_x_end ? p.goal_speed : 0.0;
+}
+
 // the state estimator (Appendix C)
 struct WalkingEstimatorOptions {
   std::vector<Eigen::Vector3d> led_pattern;  // torso LEDs in the torso frame
@@ -126,11 +164,12 @@ struct WalkingEstimatorOptions {
 
 struct WalkingOptions {
   std::string urdf;
-  std::string step_strategy = "phase_space";  // which foot steps, where and when (makeStepStrategy)
+  std::string step_strategy = "phase_space";  // which foot steps, where and when: "phase_space" | "dcm"
   Eigen::VectorXd armature;
   WalkingTiming timing;
   ReplanOptions replanning;
   FootChoiceOptions foot_choice;
+  DcmOptions dcm;                     // with step_strategy = "dcm"
   SwingOptions swing;
   StepPlanningOptions planner;
   WalkingEstimatorOptions estimator;

@@ -186,6 +186,14 @@ class PhaseSpacePlanner {
   const PrismaticInvertedPendulum* pip_;
 };
 
+// The closest reachable footstep to `foot` (m, world x, y): along x within ±max_step_x of the CoM
+// at the switch `com`; along y outward on the swing side (±1) in [min_step_y, max_step_y] of it;
+// then, on the swing side of the stance foot, in [min_foot_separation, max_foot_separation] of it
+// (no crossing; this bound wins where the two disagree), and along x within max_foot_separation of
+// it. violation: the distance moved (m; 1e9 where not finite).
+Eigen::Vector2d reachableStep(Eigen::Vector2d foot, const Eigen::Vector2d& com, const Eigen::Vector2d& stance,
+                              int swing_side, const PlannerParams& p, double& violation) noexcept;
+
 // ---------------------------------------------------------------- stability (eqs. 12-26)
 struct StepToStep {
   Eigen::Matrix2d A_prime;  // closed-loop step-to-step matrix
