@@ -246,41 +246,45 @@ int main() {
   wk.swing.path_clearance = 0.02;
   wk.terrain_options.edge_keepout = 0.02;
   wk.terrain_options.drop_keepout = 0.04;
-  wbosc::WalkingBehavior walker(wk);
-  wbosc::RobotCommand walk_cmd;
-  walk_cmd.torque = Eigen::VectorXd::Zero(6);
-  in.motor_position = in.joint_position;
-  in.motor_velocity = Eigen::VectorXd::Zero(6);
-  in.spring_torque = Eigen::VectorXd::Zero(6);
-  double tw = 0.0;
-  int wframes = 0;
-  auto walk_tick = [&](bool saturated) {
-    tw += 1.0 / 1500.0;
-    in.joint_stamp = tw;
-    in.imu_stamp = tw;
-    in.gyro = saturated ? Eigen::Vector3d(0.0, 40.0, 0.0) : Eigen::Vector3d::Zero();
-    in.mocap_fresh = static_cast<int>(tw * 480.0) > wframes;
-    if (in.mocap_fresh) {
-      in.mocap_stamp = static_cast<double>(++wframes) / 480.0 - 0.005;
-      for (int i = 0; i < 7; ++i) {
-        in.led[static_cast<std::size_t>(i)] = Eigen::Vector3d(0.0, 0.0, 0.9) + eo.led_pattern[static_cast<std::size_t>(i)];
-        in.led_visible[static_cast<std::size_t>(i)] = true;
+  // each built-in step strategy, with the same rules
+  for (const char* strategy : {"phase_space", "dcm"}) {
+    wk.step_strategy = strategy;
+    wbosc::WalkingBehavior walker(wk);
+    wbosc::RobotCommand walk_cmd;
+    walk_cmd.torque = Eigen::VectorXd::Zero(6);
+    in.motor_position = in.joint_position;
+    in.motor_velocity = Eigen::VectorXd::Zero(6);
+    in.spring_torque = Eigen::VectorXd::Zero(6);
+    double tw = 0.0;
+    int wframes = 0;
+    auto walk_tick = [&](bool saturated) {
+      tw += 1.0 / 1500.0;
+      in.joint_stamp = tw;
+      in.imu_stamp = tw;
+      in.gyro = saturated ? Eigen::Vector3d(0.0, 40.0, 0.0) : Eigen::Vector3d::Zero();
+      in.mocap_fresh = static_cast<int>(tw * 480.0) > wframes;
+      if (in.mocap_fresh) {
+        in.mocap_stamp = static_cast<double>(++wframes) / 480.0 - 0.005;
+        for (int i = 0; i < 7; ++i) {
+          in.led[static_cast<std::size_t>(i)] = Eigen::Vector3d(0.0, 0.0, 0.9) + eo.led_pattern[static_cast<std::size_t>(i)];
+          in.led_visible[static_cast<std::size_t>(i)] = true;
+        }
       }
+      walker.tick(tw, in, walk_cmd);
+    };
+    for (int k = 0; k < 300; ++k) walk_tick(false);  // start-up and release outside the counted scope
+    long walk_allocations = -1;
+    {
+      alloc_counter::Scope scope;
+      for (int k = 0; k < 1500; ++k) walk_tick(false);  // 1 s: about three steps' phases
+      for (int k = 0; k < 600; ++k) walk_tick(true);    // 0.4 s: rejected, then the safe state
+      walk_allocations = scope.allocations();
     }
-    walker.tick(tw, in, walk_cmd);
-  };
-  for (int k = 0; k < 300; ++k) walk_tick(false);  // start-up and release outside the counted scope
-  long walk_allocations = -1;
-  {
-    alloc_counter::Scope scope;
-    for (int k = 0; k < 1500; ++k) walk_tick(false);  // 1 s: about three steps' phases
-    for (int k = 0; k < 600; ++k) walk_tick(true);    // 0.4 s: rejected, then the safe state
-    walk_allocations = scope.allocations();
+    std::printf("allocations in 2100 stepping ticks, %s (%d steps, safe state %d): %ld\n", strategy, walker.steps(),
+                walker.safeState() ? 1 : 0, walk_allocations);
+    CHECK(walk_allocations == 0);
+    CHECK(walker.steps() >= 1 && walker.safeState() && walk_cmd.torque.allFinite());
   }
-  std::printf("allocations in 2100 stepping ticks (%d steps, safe state %d): %ld\n", walker.steps(),
-              walker.safeState() ? 1 : 0, walk_allocations);
-  CHECK(walk_allocations == 0);
-  CHECK(walker.steps() >= 1 && walker.safeState() && walk_cmd.torque.allFinite());
 
   // ---- a continuous joint ((cos, sin) in q): Hume with its left knee continuous. The model's
   // update, the joint angles both ways, a joint task on it and the estimator's writing of the

@@ -90,6 +90,13 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _cmd_compare(args) -> int:
+    from . import compare
+
+    print(compare.main(args.a, args.b, args.json), end="")
+    return 0
+
+
 def _add_overrides(p) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="add a world override to the spec's [base] (a different campaign: its own folder)")
@@ -135,3 +142,8 @@ def add_parser(sub) -> None:
     pp = cs.add_parser("report", help="regenerate summary.json, results.csv, plots and index.html from the table")
     pp.add_argument("folder")
     pp.set_defaults(func=_cmd_report)
+    pq = cs.add_parser("compare", help="two campaigns of one spec side by side, paired run by run (exact McNemar)")
+    pq.add_argument("a", help="a campaign folder")
+    pq.add_argument("b", help="a campaign folder of the same spec (other [params] or world overrides)")
+    pq.add_argument("--json", default=None, metavar="FILE", help="also write the comparison as JSON")
+    pq.set_defaults(func=_cmd_compare)
