@@ -23,7 +23,7 @@ def test_info_hume():
 def test_bench_json(tmp_path):
     path = tmp_path / "b.json"
     r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--campaign-runs", "2", "--campaign-repeats",
-                "1", "--campaign-duration", "0.5", "--no-ray", "--json", str(path))
+                "1", "--campaign-duration", "0.5", "--no-ray", "--walking-ticks", "900", "--json", str(path))
     assert r.returncode == 0, r.stderr
     records = json.loads(path.read_text())
     campaign = [rec for rec in records if rec["name"].startswith("campaign.")]
@@ -40,11 +40,22 @@ def test_bench_json(tmp_path):
     assert set(loops) == {"loop.stand", "loop.physics_only"}
     assert all(rec["real_time_factor"] > 0 for rec in loops.values())
     assert {"wbosc.tick.dual", "wbosc.tick.single", "dynamics.floor.dual"} <= names
+    # the worst case of the walking tick: every scenario, its tails, and a replay that did the
+    # same work tick for tick (the closed loop is deterministic)
+    walking = {rec["name"]: rec for rec in records if rec["name"].startswith("walking.tick.")}
+    assert set(walking) == {"walking.tick.flat", "walking.tick.push", "walking.tick.terrain"}
+    for rec in walking.values():
+        assert rec["samples"] >= 900 and rec["replay_identical"]
+        assert rec["median_us"] <= rec["p99_us"] <= rec["p99_9_us"] <= rec["max_us"]
+        assert rec["max_over_servo_period"] == pytest.approx(rec["max_us"] * 1500e-6)
+        assert rec["own"]["max_us"] <= rec["max_us"] and sum(rec["outliers_above_p99_9"].values()) >= 1
     for rec in records:
         if "real_time_factor" in rec:
             continue
         assert set(rec) >= {"name", "median_us", "p95_us", "max_us", "build_type"}
         assert 0 < rec["median_us"] <= rec["p95_us"] <= rec["max_us"]
+    r = run_cli("bench", "--walking-ticks", "-1")
+    assert r.returncode == 2 and "--walking-ticks must be >= 0" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_bench_rejects_a_missing_tsid_program(tmp_path):

@@ -538,7 +538,17 @@ NB_MODULE(_core, mod) {
       .def("integrate",
            [](const wbosc::PrismaticInvertedPendulum& p, const wbosc::PipState& s, const Eigen::Vector3d& foot,
               double duration) { return p.integrate(s, foot[0], foot[1], foot[2], duration); },
-           "state"_a, "foot"_a, "duration"_a);
+           "state"_a, "foot"_a, "duration"_a)
+      .def("integrate_checked",
+           [](const wbosc::PrismaticInvertedPendulum& p, const wbosc::PipState& s, const Eigen::Vector3d& foot,
+              double duration) {
+             bool capped = false;
+             const wbosc::PipState out = p.integrate(s, foot[0], foot[1], foot[2], duration, &capped);
+             return std::make_pair(out, capped);
+           },
+           "state"_a, "foot"_a, "duration"_a,
+           "integrate, and whether its step cap (max_integration_steps) or a non-finite duration applied")
+      .def_ro_static("max_integration_steps", &wbosc::PrismaticInvertedPendulum::kMaxIntegrationSteps);
   nb::class_<wbosc::PlannerParams> pp(mod, "PlannerParams");
   pp.def(nb::init<>());
 #define F(name) pp.def_rw(#name, &wbosc::PlannerParams::name);
@@ -550,6 +560,18 @@ NB_MODULE(_core, mod) {
   nb::class_<wbosc::PlanResult>(mod, "PlanResult")
       .def_ro("converged", &wbosc::PlanResult::converged)
       .def_ro("iterations", &wbosc::PlanResult::iterations)
+      .def_ro("limits", &wbosc::PlanResult::limits, "bits: the iteration caps the plan reached (limit_names)")
+      .def_prop_ro("limit_names", [](const wbosc::PlanResult& r) {
+        using R = wbosc::PlanResult;
+        std::vector<std::string> out;
+        for (auto [bit, name] : {std::pair<unsigned, const char*>{R::kNewtonLimit, "newton"}, {R::kIntegrationLimit, "integration"},
+                                 {R::kTimingLimit, "timing"}, {R::kExtensionLimit, "extension"}})
+          if (r.limits & bit) out.emplace_back(name);
+        return out;
+      })
+      .def_ro_static("max_newton_iterations", &wbosc::PlanResult::kMaxNewtonIterations)
+      .def_ro_static("max_timing_iterations", &wbosc::PlanResult::kMaxTimingIterations)
+      .def_ro_static("max_extension_steps", &wbosc::PlanResult::kMaxExtensionSteps)
       .def_ro("clamped", &wbosc::PlanResult::clamped)
       .def_ro("extension", &wbosc::PlanResult::extension)
       .def_ro("timing_shift", &wbosc::PlanResult::timing_shift)

@@ -3,8 +3,12 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
+
+#include <sys/resource.h>
+#include <time.h>
 
 #include <algorithm>
 #include <array>
@@ -25,6 +29,54 @@ using namespace nb::literals;
 
 namespace {
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// Benchmark robot software (wbosc bench, the walking.tick records): runs a WalkingBehavior and
+// records, for each of its ticks, the wall time and this thread's CPU time of the tick (µs), the
+// minor page faults and the involuntary context switches during it (getrusage of this thread),
+// whether the stepping planned in it (1: a plan, 2: a re-plan in the landing) with that plan's
+// Newton iterations, the phase the tick started in and the time. The clocks and counters are read
+// outside the timed span; rows beyond `capacity` are not kept (no allocation in the loop).
+class TickTimer : public wbosc::RobotSoftware {
+ public:
+  static constexpr int kCols = 9;
+  explicit TickTimer(int capacity) { rows_.reserve(static_cast<std::size_t>(std::max(capacity, 0))); }
+  void attach(wbosc::WalkingBehavior& robot) { robot_ = &robot; }
+  void tick(double time, const wbosc::SensorReadings& in, wbosc::RobotCommand& out) noexcept override {
+    using clock = std::chrono::steady_clock;
+    const double phase = robot_->telemetry()[wbosc::walk_telemetry::kPhase];  // the phase the last tick left
+    rusage u0{}, u1{};
+    timespec c0{}, c1{};
+    getrusage(RUSAGE_THREAD, &u0);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
+    const auto t0 = clock::now();
+    robot_->tick(time, in, out);
+    const auto t1 = clock::now();
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
+    getrusage(RUSAGE_THREAD, &u1);
+    if (rows_.size() == rows_.capacity()) return;
+    const wbosc::StepPlanRecord& plan = robot_->strategy().lastPlan();
+    const bool planned = time > 0.0 && plan.time == time;
+    const bool replan = planned && phase == static_cast<double>(wbosc::WalkPhase::kLanding);
+    Row r{};
+    r[0] = std::chrono::duration<double, std::micro>(t1 - t0).count();
+    r[1] = 1e6 * static_cast<double>(c1.tv_sec - c0.tv_sec) + 1e-3 * static_cast<double>(c1.tv_nsec - c0.tv_nsec);
+    r[2] = static_cast<double>(u1.ru_minflt - u0.ru_minflt);
+    r[3] = static_cast<double>(u1.ru_nivcsw - u0.ru_nivcsw);
+    r[4] = replan ? 2.0 : planned ? 1.0 : 0.0;
+    r[5] = planned ? plan.iterations : 0.0;
+    r[6] = phase;
+    r[7] = time;
+    r[8] = static_cast<double>(u1.ru_majflt - u0.ru_majflt);
+    rows_.push_back(r);
+  }
+  void provideTruth(const Eigen::VectorXd& q, const Eigen::VectorXd& v) noexcept override { robot_->provideTruth(q, v); }
+  const wbosc::FaultLog* faultLog() const noexcept override { return robot_ ? robot_->faultLog() : nullptr; }
+  using Row = std::array<double, kCols>;
+  std::vector<Row> rows_;
+
+ private:
+  wbosc::WalkingBehavior* robot_ = nullptr;
+};
 
 // A robot that commands a fixed torque and records what it receives (for sensor tests).
 class RecordingRobot : public wbosc::RobotSoftware {
@@ -204,6 +256,23 @@ void bindSim(nb::module_& mod) {
                   },
                   "a"_a, "guess"_a = nb::none(),
                   "Closest-fit quaternion (x, y, z, w) of a 3x3 matrix (Bar-Itzhack); guess (x, y, z, w): power-iteration path.")
+      .def_static("closest_quaternion_with_method",
+                  [](const Eigen::Matrix3d& a, std::optional<Eigen::Vector4d> guess) {
+                    using M = StateEstimator::QuaternionMethod;
+                    M m = M::kIdentity;
+                    Eigen::Quaterniond q;
+                    if (guess) {
+                      const Eigen::Quaterniond g((*guess)[3], (*guess)[0], (*guess)[1], (*guess)[2]);
+                      q = StateEstimator::closestQuaternion(a, &g, &m);
+                    } else {
+                      q = StateEstimator::closestQuaternion(a, nullptr, &m);
+                    }
+                    const char* name = m == M::kPowerIteration ? "power_iteration" : m == M::kEigenSolver ? "eigen_solver" : "identity";
+                    return std::make_pair(Eigen::Vector4d(q.coeffs()), std::string(name));
+                  },
+                  "a"_a, "guess"_a = nb::none(),
+                  "closest_quaternion and which method answered: power_iteration (certified within "
+                  "kPowerIterations), eigen_solver (the fallback) or identity (no answer).")
       .def_prop_ro("rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.rotation()); })
       .def_prop_ro("gyro_only_rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.gyroOnlyRotation()); })
       .def_prop_ro("mocap_only_rotation", [](const StateEstimator& e) { return Eigen::Matrix3d(e.mocapOnlyRotation()); })
@@ -295,6 +364,19 @@ void bindSim(nb::module_& mod) {
         RowMatrix m(static_cast<Eigen::Index>(r.rows_.size()), RecordingRobot::kCols);
         for (std::size_t i = 0; i < r.rows_.size(); ++i)
           for (int k = 0; k < RecordingRobot::kCols; ++k) m(static_cast<Eigen::Index>(i), k) = r.rows_[i][k];
+        return m;
+      });
+
+  nb::class_<TickTimer>(mod, "TickTimer", "Benchmark: times each tick of a WalkingBehavior (Simulation.set_timed_walking_robot).")
+      .def(nb::init<int>(), "capacity"_a)
+      .def_prop_ro_static("columns", [](nb::handle) {
+        return std::vector<std::string>{"wall_us", "cpu_us", "minor_faults", "involuntary_switches", "plan",
+                                        "plan_iterations", "phase", "time", "major_faults"};
+      })
+      .def("rows", [](const TickTimer& t) {
+        RowMatrix m(static_cast<Eigen::Index>(t.rows_.size()), TickTimer::kCols);
+        for (std::size_t i = 0; i < t.rows_.size(); ++i)
+          for (int k = 0; k < TickTimer::kCols; ++k) m(static_cast<Eigen::Index>(i), k) = t.rows_[i][k];
         return m;
       });
 
@@ -421,6 +503,15 @@ void bindSim(nb::module_& mod) {
           "robot"_a, nb::keep_alive<1, 2>())
       .def("set_recording_robot", [](s::Simulation& sim, RecordingRobot& robot) { sim.setRobot(&robot); }, "robot"_a,
            nb::keep_alive<1, 2>())
+      .def(
+          "set_timed_walking_robot",
+          [](s::Simulation& sim, wbosc::WalkingBehavior& robot, TickTimer& timer) {
+            timer.attach(robot);
+            sim.setRobot(&timer);
+            sim.setTelemetrySource(robot.telemetry().data(), wbosc::WalkingBehavior::kTelemetry);
+          },
+          "robot"_a, "timer"_a, nb::keep_alive<1, 2>(), nb::keep_alive<1, 3>(),
+          "set_walking_robot, with every tick timed by `timer` (TickTimer)")
       .def("run", &s::Simulation::run, "duration"_a, nb::call_guard<nb::gil_scoped_release>())
       .def("record_motor_torques", &s::Simulation::recordMotorTorques, "on"_a)
       .def("motor_torque_record",

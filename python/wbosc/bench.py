@@ -152,6 +152,128 @@ def bench_planner(samples: int) -> list[dict]:
     return out
 
 
+SERVO_PERIOD_US = 1e6 / 1500.0  # the robot software's tick (config/world.toml servo rate)
+_PREEMPTED_RATIO = 2.0          # a tick whose wall time is this many times its CPU time lost the core
+
+
+def _walking_scenarios() -> list[tuple[str, dict]]:
+    """The closed-loop runs of the worst-case record, each a (name, balance.simulate keywords):
+    flat ground; 5 N s pushes (0.1 s, a new direction every 2 s from 3 s: the re-plans in the
+    landing); the 7 cm platform crossing (the CoM surface of the perceived height map, curved
+    over the platform's edges, and the second plan with the footstep's own ground)."""
+    from .experiments import balance
+
+    golden = np.radians(137.5)
+    pushes = [{"start": t, "duration": 0.1, "force": [50.0 * np.cos(k * golden), 50.0 * np.sin(k * golden), 0.0]}
+              for k, t in enumerate(np.arange(3.0, 20.0, 2.0))]
+    terrain = balance.terrain_params("platform")
+    return [("flat", {"duration": 70.0}),
+            ("push", {"duration": 20.0, "pushes": pushes}),
+            ("terrain", {"duration": balance._terrain_duration(None), "params": terrain})]
+
+
+def _tick_outliers(rows, starts, threshold: float, replay=None) -> tuple[dict, list[dict]]:
+    """The ticks above `threshold` µs by cause, each counted once, in this order: preempted (an
+    involuntary context switch during the tick), lost the core without one (wall time at least
+    _PREEMPTED_RATIO x the thread's CPU time: interrupts or the hypervisor), not repeated (the same
+    tick of the deterministic replay, `replay` µs, stayed under the threshold: the machine, not
+    the work), first tick of a run, first tick of a simulated second (run_with_progress hands back
+    to Python every second: the tick after it starts with cold caches), page faults, a re-plan, a
+    plan, none of these. And the ten worst ticks."""
+    wall, cpu, minflt, nivcsw, plan = rows[:, 0], rows[:, 1], rows[:, 2] + rows[:, 8], rows[:, 3], rows[:, 4]
+    first = np.zeros(len(rows), bool)
+    first[starts] = True
+    causes = {"preempted": nivcsw > 0, "core_lost": wall >= _PREEMPTED_RATIO * cpu,
+              "not_repeated": (replay <= threshold) if replay is not None else np.zeros(len(rows), bool),
+              "first_tick": first, "chunk_start": _chunk_start(rows[:, 7]), "page_faults": minflt > 0,
+              "replan": plan == 2, "plan": plan == 1}
+    counts = dict.fromkeys(list(causes) + ["unexplained"], 0)
+    for i in np.flatnonzero(wall > threshold):
+        counts[next((c for c, m in causes.items() if m[i]), "unexplained")] += 1
+    worst = [{"wall_us": float(wall[i]), "cpu_us": float(cpu[i]), "time_s": float(rows[i, 7]), "phase": int(rows[i, 6]),
+              "plan": int(plan[i]), "plan_iterations": int(rows[i, 5]), "page_faults": int(minflt[i]),
+              "involuntary_switches": int(nivcsw[i]), "first_tick": bool(first[i]),
+              **({"replay_wall_us": float(replay[i])} if replay is not None else {})}
+             for i in np.argsort(wall)[::-1][:10]]
+    return counts, worst
+
+
+def _chunk_start(t):
+    """Ticks at a whole simulated second (after 0): the first of each sim.run(1.0) chunk."""
+    return (t > 0.5) & (np.abs(t - np.round(t)) < 1e-6)
+
+
+def _percentiles(x) -> dict:
+    x = np.asarray(x, float)
+    if not x.size:
+        return {"samples": 0}
+    return {"samples": int(x.size), "median_us": float(np.median(x)), "p95_us": float(np.percentile(x, 95)),
+            "p99_us": float(np.percentile(x, 99)), "p99_9_us": float(np.percentile(x, 99.9)), "max_us": float(x.max())}
+
+
+def _timed_runs(kw: dict, ticks: int):
+    """balance.simulate runs of one scenario, seeds 0, 1, ..., until `ticks` robot ticks:
+    (TickTimer rows of all of them, the index of each run's first row, runs, falls)."""
+    from .experiments import balance
+
+    parts, starts, runs, falls, n = [], [], 0, 0, 0
+    while n < ticks:
+        timer = _core.TickTimer(ticks + 10)
+        duration = min(kw["duration"], (ticks - n + 2) / 1500.0)
+        _, _, fell, _ = balance.simulate("realistic", seed=runs, **dict(kw, duration=duration), tick_timer=timer)
+        rows = timer.rows()
+        starts.append(n)
+        parts.append(rows)
+        n += len(rows)
+        runs += 1
+        falls += bool(fell)
+    return np.concatenate(parts), starts, runs, falls
+
+
+def bench_walking_ticks(ticks: int = 100_000) -> list[dict]:
+    """The worst case of the whole robot tick (estimator, fault checks, stepping state machine,
+    planner when it runs, model update, WBOSC) of the walking behaviour in the closed loop, at
+    least `ticks` ticks per scenario (_walking_scenarios; realistic world), each tick timed in C++
+    (_core.TickTimer): median, p99, p99.9, max and max / servo period of the wall time; the same
+    of the thread's CPU time; the planning ticks apart; the ticks above p99.9 by cause
+    (_tick_outliers). Each scenario runs twice: the world and the robot are deterministic, so the
+    replay does the same work tick for tick, and the smaller of a tick's two times ("own") is what
+    the software costs with the machine's interruptions (another process, interrupts) filtered
+    out: a tick slow in both runs is slow by its work."""
+    out = []
+    for name, kw in _walking_scenarios():
+        rows, starts, runs, falls = _timed_runs(kw, ticks)
+        replay = _timed_runs(kw, ticks)[0]
+        same = replay.shape == rows.shape and np.array_equal(replay[:, [4, 5, 6, 7]], rows[:, [4, 5, 6, 7]])
+        wall, cpu, plan = rows[:, 0], rows[:, 1], rows[:, 4]
+        rec = {"name": f"walking.tick.{name}", "build_type": _core.build_type, "source": "c++", "runs": runs,
+               "falls": falls, **_percentiles(wall)}
+        rec["max_over_servo_period"] = rec["max_us"] / SERVO_PERIOD_US
+        rec["cpu"] = _percentiles(cpu)
+        rec["cpu"]["max_over_servo_period"] = rec["cpu"]["max_us"] / SERVO_PERIOD_US
+        rec["replay_identical"] = bool(same)
+        if same:
+            own = np.minimum(wall, replay[:, 0])
+            rec["own"] = {**_percentiles(own), "max_over_servo_period": float(own.max() / SERVO_PERIOD_US),
+                          "plan_ticks_max_us": float(own[plan > 0].max(initial=0.0)),
+                          "other_ticks_max_us": float(own[plan == 0].max(initial=0.0)),
+                          "chunk_start_ticks_max_us": float(own[_chunk_start(rows[:, 7])].max(initial=0.0)),
+                          "worst": [{"own_us": float(own[i]), "plan": int(plan[i]), "phase": int(rows[i, 6]),
+                                     "time_s": float(rows[i, 7]), "plan_iterations": int(rows[i, 5]),
+                                     "chunk_start": bool(_chunk_start(rows[i:i + 1, 7])[0])}
+                                    for i in np.argsort(own)[::-1][:5]]}
+        rec["plan_ticks"] = {**_percentiles(wall[plan == 1]), "cpu_max_us": float(cpu[plan == 1].max(initial=0.0)),
+                             "max_iterations": int(rows[plan == 1, 5].max(initial=0))}
+        rec["replan_ticks"] = {**_percentiles(wall[plan == 2]), "cpu_max_us": float(cpu[plan == 2].max(initial=0.0))}
+        rec["other_ticks"] = _percentiles(wall[plan == 0])
+        rec["outliers_above_p99_9"], rec["worst_ticks"] = _tick_outliers(rows, starts, rec["p99_9_us"],
+                                                                          replay[:, 0] if same else None)
+        rec["ticks_with_page_faults"] = int(((rows[:, 2] + rows[:, 8]) > 0).sum())
+        rec["ticks_preempted"] = int((rows[:, 3] > 0).sum())
+        out.append(rec)
+    return out
+
+
 def bench_tsid(program: str, samples: int) -> list[dict]:
     """TSID (C++, eiquadprog-fast) on the same URDF, state and task sets as bench_ticks, run by the
     separate program of cpp/bench (TSID is a benchmark-only dependency with its own Pinocchio)."""
@@ -273,7 +395,8 @@ def bench_campaign(runs: int = 16, duration: float = 10.0, ray: bool = True, rep
 
 
 def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None, campaign_runs: int = 0,
-        campaign_duration: float = 10.0, campaign_ray: bool = True, campaign_repeats: int = 3) -> list[dict]:
+        campaign_duration: float = 10.0, campaign_ray: bool = True, campaign_repeats: int = 3,
+        walking_ticks: int = 100_000) -> list[dict]:
     ticks = bench_ticks(samples) + (bench_tsid(tsid, samples) if tsid else [])
     by = {r["name"]: r for r in ticks}
     if tsid:
@@ -281,7 +404,7 @@ def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
     by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
     return (bench_model(samples) + ticks + bench_estimator(samples) + bench_planner(min(samples, 2000))
-            + bench_loop(loop_duration) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
+            + (bench_walking_ticks(walking_ticks) if walking_ticks else []) + bench_loop(loop_duration) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
                                          if campaign_runs else []))
 
 
@@ -304,6 +427,11 @@ def format_table(records: list[dict]) -> str:
             lines.append(f"{r['name']:34s} real-time factor {r['real_time_factor']:7.1f}  {r['build_type']}{extra}")
             continue
         extra = "".join(f"  {k}={r[k]:.2f}" for k in ("ratio_to_floor", "speedup_vs_tsid") if k in r)
+        if "p99_9_us" in r:
+            extra += f"  p99.9 {r['p99_9_us']:.1f}  max/servo period {r['max_over_servo_period']:.3f}"
+            if "own" in r:
+                extra += (f"  (own, best of 2 runs: p99.9 {r['own']['p99_9_us']:.1f}, max {r['own']['max_us']:.1f}"
+                          f" = {r['own']['max_over_servo_period']:.3f} of the period)")
         if r.get("solved") is False:
             extra += "  (QP not solved!)"
         lines.append(f"{r['name']:34s} {r['median_us']:10.3f} {r['p95_us']:10.3f} {r['max_us']:10.1f}  "

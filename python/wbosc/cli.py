@@ -162,9 +162,12 @@ def _cmd_bench(args) -> int:
         bench.check_json_path(args.json)  # before the benchmarks: refuse a file wbosc did not write
     if args.campaign_runs < 0 or not args.campaign_duration > 0 or args.campaign_repeats < 1:
         raise InputError("--campaign-runs must be >= 0, --campaign-duration positive and --campaign-repeats >= 1")
+    if args.walking_ticks < 0:
+        raise InputError(f"--walking-ticks must be >= 0, got {args.walking_ticks}")
     records = bench.run(samples=args.samples, loop_duration=args.loop_duration, tsid=args.tsid,
                         campaign_runs=args.campaign_runs, campaign_duration=args.campaign_duration,
-                        campaign_ray=not args.no_ray, campaign_repeats=args.campaign_repeats)
+                        campaign_ray=not args.no_ray, campaign_repeats=args.campaign_repeats,
+                        walking_ticks=args.walking_ticks)
     print(bench.format_table(records))
     if args.json:
         bench.write_json(records, args.json)
@@ -268,6 +271,9 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument("--campaign-repeats", type=int, default=3, metavar="K",
                     help="campaign speed: repeat the measurement K times back to back and report medians")
     pb.add_argument("--no-ray", action="store_true", help="skip the campaign through a local Ray cluster")
+    pb.add_argument("--walking-ticks", type=int, default=100_000, metavar="N",
+                    help="worst case of the walking robot tick: at least N closed-loop ticks on flat ground, "
+                         "with pushes and on the platform (0: skip)")
     pb.add_argument("--tsid", default=None, metavar="PROGRAM",
                     help="the TSID benchmark program (build/tsid-bench/tsid_bench, built by `make bench`): "
                          "adds tsid.tick.dual/single on the same model and state")

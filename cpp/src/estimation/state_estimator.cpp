@@ -113,7 +113,8 @@ bool StateEstimator::fit(const Eigen::Vector3d* leds, const std::array<bool, kMa
   return true;
 }
 
-Eigen::Quaterniond StateEstimator::closestQuaternion(const Eigen::Matrix3d& a, const Eigen::Quaterniond* guess) noexcept {
+Eigen::Quaterniond StateEstimator::closestQuaternion(const Eigen::Matrix3d& a, const Eigen::Quaterniond* guess,
+                                                     QuaternionMethod* method) noexcept {
   // Maximise tr(Aᵀ R(q)) over unit q = (w, x, y, z): the quadratic form qᵀ K q below
   // (Bar-Itzhack 2000); its top eigenvector is the closest-fit quaternion, and R(q) the rotation
   // closest to A in the Frobenius norm.
@@ -129,7 +130,7 @@ Eigen::Quaterniond StateEstimator::closestQuaternion(const Eigen::Matrix3d& a, c
     const double sigma = a.norm() / std::sqrt(3.0);
     Eigen::Vector4d q(guess->w(), guess->x(), guess->y(), guess->z());
     q.normalize();
-    for (int it = 0; it < 12; ++it) {
+    for (int it = 0; it < kPowerIterations; ++it) {
       Eigen::Vector4d next = K * q + sigma * q;
       const double n = next.norm();
       if (!(n > 0.0)) break;
@@ -141,13 +142,19 @@ Eigen::Quaterniond StateEstimator::closestQuaternion(const Eigen::Matrix3d& a, c
     const Eigen::Vector4d Kq = K * q;
     const double lambda = q.dot(Kq);
     // an eigenvalue above |K|_F/√2 is the largest (any other μ has μ² ≤ |K|² − λ² < λ²)
-    if ((Kq - lambda * q).norm() <= 1e-12 * k_norm && lambda > k_norm / std::sqrt(2.0))
+    if ((Kq - lambda * q).norm() <= 1e-12 * k_norm && lambda > k_norm / std::sqrt(2.0)) {
+      if (method) *method = QuaternionMethod::kPowerIteration;
       return Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+    }
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(K);
   const Eigen::Vector4d q = eig.eigenvectors().col(3);
   Eigen::Quaterniond out(q[0], q[1], q[2], q[3]);
-  if (!out.coeffs().allFinite() || out.norm() < 0.5) return Eigen::Quaterniond::Identity();
+  if (eig.info() != Eigen::Success || !out.coeffs().allFinite() || out.norm() < 0.5) {
+    if (method) *method = QuaternionMethod::kIdentity;
+    return Eigen::Quaterniond::Identity();
+  }
+  if (method) *method = QuaternionMethod::kEigenSolver;
   return out.normalized();
 }
 

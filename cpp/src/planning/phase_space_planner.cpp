@@ -47,9 +47,20 @@ void PrismaticInvertedPendulum::acceleration(const PipState& s, double xp, doubl
   ay = k * ly;
 }
 
-PipState PrismaticInvertedPendulum::integrate(PipState s, double xp, double yp, double zp, double duration) const noexcept {
+PipState PrismaticInvertedPendulum::integrate(PipState s, double xp, double yp, double zp, double duration,
+                                             bool* capped) const noexcept {
   if (!(duration > 0.0)) return s;
-  const int n = static_cast<int>(std::ceil(duration / dt_ - 1e-9));
+  if (!std::isfinite(duration)) {  // no state at an infinite time: the state stays, flagged
+    if (capped) *capped = true;
+    return s;
+  }
+  double steps = std::ceil(duration / dt_ - 1e-9);
+  if (!(steps <= kMaxIntegrationSteps)) {  // (also a step that is not a number)
+    steps = kMaxIntegrationSteps;
+    if (capped) *capped = true;
+  }
+  if (!(steps >= 1.0)) return s;
+  const int n = static_cast<int>(steps);
   const double h = duration / n;
   for (int i = 0; i < n; ++i) {
     double a1x, a1y, a2x, a2y, a3x, a3y, a4x, a4y;
@@ -69,11 +80,12 @@ PipState PrismaticInvertedPendulum::integrate(PipState s, double xp, double yp, 
 }
 
 Eigen::Vector2d PhaseSpacePlanner::reversalVelocity(const PipState& s, const Eigen::Vector2d& foot, double z,
-                                                    const PlannerParams& p, Eigen::Vector2d* position) const noexcept {
+                                                    const PlannerParams& p, Eigen::Vector2d* position,
+                                                    bool* capped) const noexcept {
   const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
   const double t1 = std::min(p.t_prime_x, p.t_prime_y) - tc, t2 = std::max(p.t_prime_x, p.t_prime_y) - tc;
-  const PipState a = pip_->integrate(coast(s, tc), foot[0], foot[1], z, t1);
-  const PipState b = pip_->integrate(a, foot[0], foot[1], z, t2 - t1);
+  const PipState a = pip_->integrate(coast(s, tc), foot[0], foot[1], z, t1, capped);
+  const PipState b = pip_->integrate(a, foot[0], foot[1], z, t2 - t1, capped);
   const bool x_first = p.t_prime_x <= p.t_prime_y;
   if (position) *position = {x_first ? a.x : b.x, x_first ? b.y : a.y};
   return {x_first ? a.dx : b.dx, x_first ? b.dy : a.dy};
@@ -82,10 +94,12 @@ Eigen::Vector2d PhaseSpacePlanner::reversalVelocity(const PipState& s, const Eig
 void PhaseSpacePlanner::solveAt(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch,
                                 int swing_side, double z_next, const PlannerParams& p, PlanResult& out) const noexcept {
   const double g = pip_->gravity();
-  const PipState sw = pip_->integrate(now, stance[0], stance[1], stance[2], std::max(0.0, time_to_switch));
+  bool capped = false;  // an integration reached its cap
+  const PipState sw = pip_->integrate(now, stance[0], stance[1], stance[2], std::max(0.0, time_to_switch), &capped);
   out.switch_state = sw;
   out.converged = false;
   out.iterations = 0;
+  out.limits = 0;
   // initial guess: the linear pendulum's velocity-reversal step, x_p = x + ẋ coth(ω t′)/ω
   const double z0 = std::max(pip_->surface().height(sw.x, sw.y) - z_next, 0.05);
   const double w = std::sqrt(g / z0);
@@ -97,23 +111,26 @@ void PhaseSpacePlanner::solveAt(const PipState& now, const Eigen::Vector3d& stan
   // pendulum's, ∂ẋ(t′)/∂x_p = −ω sinh(ω t′) per axis at the local height, to start, improved by
   // Broyden's rank-one update after every step (the map is monotonic and nearly linear; on flat
   // ground the first step is exact). No extra integrations for derivatives.
-  Eigen::Vector2d r = reversalVelocity(sw, foot, z_next, p);
+  Eigen::Vector2d r = reversalVelocity(sw, foot, z_next, p, nullptr, &capped);
   Eigen::Matrix2d J = Eigen::Matrix2d::Zero();
   J(0, 0) = -w * std::sinh(w * tx);
   J(1, 1) = -w * std::sinh(w * ty);
-  for (int it = 0; it < p.max_iterations; ++it) {
+  const int max_iterations = std::min(p.max_iterations, PlanResult::kMaxNewtonIterations);
+  for (int it = 0; it < max_iterations; ++it) {
     out.iterations = it + 1;
     if (r.cwiseAbs().maxCoeff() < p.tolerance) { out.converged = true; break; }
     const double det = J.determinant();
     if (!(std::abs(det) > 1e-18)) break;
     const Eigen::Vector2d step = -(J.inverse() * r);
     foot += step;
-    const Eigen::Vector2d r_new = reversalVelocity(sw, foot, z_next, p);
+    const Eigen::Vector2d r_new = reversalVelocity(sw, foot, z_next, p, nullptr, &capped);
     const double ss = step.squaredNorm();
     if (ss > 0.0) J += (r_new - r - J * step) * step.transpose() / ss;
     r = r_new;
   }
   if (!out.converged && r.allFinite() && r.cwiseAbs().maxCoeff() < p.tolerance) out.converged = true;
+  if (!out.converged) out.limits |= PlanResult::kNewtonLimit;
+  if (capped) out.limits |= PlanResult::kIntegrationLimit;
   if (!out.converged || !foot.allFinite()) {  // fall back to the linear-pendulum step
     foot = Eigen::Vector2d(velocityReversalStep(sc.x, sc.dx, w, tx), velocityReversalStep(sc.y, sc.dy, w, ty));
     if (!foot.allFinite()) foot = Eigen::Vector2d(sw.x, sw.y);
@@ -144,6 +161,7 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
   const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
   double t_switch = std::max(0.0, time_to_switch);
   solveAt(now, stance, t_switch, swing_side, z_next, p, out);
+  unsigned limits = out.limits;  // the caps any solve of this plan reached
   if (p.adapt_timing && out.clamped) {
     // the window of switch times, and the one closest to nominal whose step is reachable
     const double lo = std::min(t_switch, std::max(0.0, p.min_time_to_switch));
@@ -154,6 +172,7 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
       const double t = lo + (hi - lo) * i / (n - 1);
       PlanResult trial;
       solveAt(now, stance, t, swing_side, z_next, p, trial);
+      limits |= trial.limits;
       if (!trial.clamped) {
         if (best_fit < 0.0 || std::abs(t - t_switch) < std::abs(best_fit - t_switch)) best_fit = t;
       } else if (trial.reach_violation < best_v) {
@@ -166,10 +185,13 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
       // closest to the nominal one (the least change of the gait)
       double good = best_fit, bad = (best_fit < t_switch) ? std::min(t_switch, best_fit + (hi - lo) / (n - 1))
                                                         : std::max(t_switch, best_fit - (hi - lo) / (n - 1));
-      for (int it = 0; it < p.timing_iterations; ++it) {
+      if (p.timing_iterations > PlanResult::kMaxTimingIterations) limits |= PlanResult::kTimingLimit;
+      const int timing_iterations = std::min(p.timing_iterations, PlanResult::kMaxTimingIterations);
+      for (int it = 0; it < timing_iterations; ++it) {
         const double mid = 0.5 * (good + bad);
         PlanResult trial;
         solveAt(now, stance, mid, swing_side, z_next, p, trial);
+        limits |= trial.limits;
         (trial.clamped ? bad : good) = mid;
       }
       best_t = good;
@@ -177,21 +199,37 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
     if (best_t != t_switch) {
       t_switch = best_t;
       solveAt(now, stance, t_switch, swing_side, z_next, p, out);
+      limits |= out.limits;
       out.timing_shift = t_switch - std::max(0.0, time_to_switch);
     }
   }
   // the hybrid rule: extend the swing while the velocity at the following switch would be too small
   if (p.min_switch_velocity > 0.0) {
-    for (double extension = 0.0;; extension += p.extension_step) {
-      if (extension > 0.0) solveAt(now, stance, t_switch + extension, swing_side, z_next, p, out);
+    // extensions of extension_step up to max_extension, at most kMaxExtensionSteps of them (none
+    // with a step that is not positive); flagged when the last one is still too slow
+    const bool can_extend = p.extension_step > 0.0;
+    int extensions = 0;
+    for (double extension = 0.0;; extension += p.extension_step, ++extensions) {
+      if (extension > 0.0) {
+        solveAt(now, stance, t_switch + extension, swing_side, z_next, p, out);
+        limits |= out.limits;
+      }
       out.extension = extension;
+      bool capped = false;
       const PipState next = pip_->integrate(coast(out.switch_state, tc), out.footstep[0], out.footstep[1], z_next,
-                                            std::max(0.0, p.step_period - tc));
+                                            std::max(0.0, p.step_period - tc), &capped);
+      if (capped) limits |= PlanResult::kIntegrationLimit;
       out.next_switch_velocity = {next.dx, next.dy};
       const bool too_slow = out.next_switch_velocity.norm() < p.min_switch_velocity;
-      if (!too_slow || extension + p.extension_step > p.max_extension + 1e-12) break;
+      if (!too_slow) break;
+      if (!can_extend || extensions >= PlanResult::kMaxExtensionSteps ||
+          extension + p.extension_step > p.max_extension + 1e-12) {
+        limits |= PlanResult::kExtensionLimit;
+        break;
+      }
     }
   }
+  out.limits = limits;
   // where the velocity reverses (with the final step)
   if (p.want_path) {
     Eigen::Vector2d pos;

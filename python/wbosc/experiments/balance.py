@@ -173,7 +173,10 @@ DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": _CFG["balance"]["l
             "goal_speed": 0.0, "torque_limit": _CFG["balance"]["torque_limit"], "goal_x_end": 0.0}
 
 
-def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, params=None, quiet=True):
+def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, params=None, quiet=True,
+             tick_timer=None):
+    """One stepping run: (log, timing, fell, steps). tick_timer (a _core.TickTimer, benchmarks
+    only) times every tick of the robot software."""
     if preset not in PRESETS:
         raise InputError(f"unknown world preset '{preset}' (known: {', '.join(PRESETS)})")
     p = dict(DEFAULTS, **(params or {}))
@@ -200,7 +203,10 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
 
     world_mod.warn_unperceived(cfg["terrain"], terrain_mod.reach_box(
         (0.0, START_SHIFT), p["goal"], p["goal_x_end"] if p["goal_speed"] > 0 else None), seed)
-    sim.set_walking_robot(robot)
+    if tick_timer is None:
+        sim.set_walking_robot(robot)
+    else:
+        sim.set_timed_walking_robot(robot, tick_timer)
     run_with_progress(sim, duration, quiet, steps=lambda: robot.steps)
     log = sim.log()
     tele = log.pop("telemetry")

@@ -83,8 +83,13 @@ class StateEstimator {
   // eigenvector of a symmetric 4x4 matrix K(a). With a guess (the previous frame's orientation),
   // shifted power iteration finds it in a few matrix-vector products and certifies it (small
   // residual, and an eigenvalue above |K|/√2, which only the top one can have); otherwise, or
-  // without a guess, the eigen-solver decides (10x the cost).
-  static Eigen::Quaterniond closestQuaternion(const Eigen::Matrix3d& a, const Eigen::Quaterniond* guess = nullptr) noexcept;
+  // without a guess, the eigen-solver decides (10x the cost). Bounded: at most kPowerIterations
+  // products, then the eigen-solver (Eigen's own cap on its QR sweeps); if that fails or gives no
+  // unit vector, the identity. *method (if given) tells which one answered.
+  static constexpr int kPowerIterations = 12;
+  enum class QuaternionMethod { kPowerIteration, kEigenSolver, kIdentity };
+  static Eigen::Quaterniond closestQuaternion(const Eigen::Matrix3d& a, const Eigen::Quaterniond* guess = nullptr,
+                                              QuaternionMethod* method = nullptr) noexcept;
 
   bool initialized() const { return initialized_; }
   const Eigen::Matrix3d& rotation() const { return R_now_; }

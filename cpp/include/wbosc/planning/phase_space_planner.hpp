@@ -13,6 +13,14 @@
 // Integration: classical RK4 with a fixed step (default 4 ms, ω·dt ≈ 0.013; the footstep agrees
 // with the analytic linear pendulum to 1e-6 m, tested).
 //
+// Bounded work (the worst tick, docs/benchmarks.md): every loop has a hard cap with a defined
+// result when it is reached, flagged in PlanResult::limits. An integration takes at most
+// kMaxIntegrationSteps RK4 steps (a longer one takes longer steps; a duration that is not finite
+// leaves the state where it is); Newton at most min(max_iterations, kMaxNewtonIterations) steps,
+// and without convergence the footstep is the linear pendulum's; the timing bisection at most
+// kMaxTimingIterations halvings; the hybrid rule at most kMaxExtensionSteps extensions (none with
+// an extension_step that is not positive).
+//
 // Planner: from the current CoM state, integrate to the nominal switch; then Newton's method with
 // numerical derivatives finds the next footstep such that the CoM velocity is zero t′ after the
 // switch (x and y with their own t′); the goal bias adds κ (x_switch − x_goal) (the sign that gives
@@ -81,12 +89,16 @@ struct PipState {
 
 class PrismaticInvertedPendulum {
  public:
+  // at most this many RK4 steps per integrate() (16 s at the default 4 ms)
+  static constexpr int kMaxIntegrationSteps = 4096;
   explicit PrismaticInvertedPendulum(const HeightSurface& surface, double step = 4e-3, double gravity = 9.81)
       : surface_(&surface), dt_(step), g_(gravity) {}
   // Accelerations (ẍ, ÿ) at a state with the stance foot at (xp, yp, zp).
   void acceleration(const PipState& s, double xp, double yp, double zp, double& ax, double& ay) const noexcept;
-  // Integrate for `duration` (fixed RK4 steps; the last one shortened).
-  PipState integrate(PipState s, double xp, double yp, double zp, double duration) const noexcept;
+  // Integrate for `duration` s: ceil(duration / step) equal RK4 steps of at most `step`, but at
+  // most kMaxIntegrationSteps (then longer ones); a duration that is not finite returns `s`.
+  // *capped (if given) is set true when either limit applied, and left alone otherwise.
+  PipState integrate(PipState s, double xp, double yp, double zp, double duration, bool* capped = nullptr) const noexcept;
   double step() const { return dt_; }
   double gravity() const { return g_; }
   const HeightSurface& surface() const { return *surface_; }
@@ -152,8 +164,18 @@ struct PlannerParams {
 };
 
 struct PlanResult {
+  // bits of `limits`: the iteration caps this plan reached (see the header comment)
+  static constexpr unsigned kNewtonLimit = 1u;       // Newton did not converge (cap or singular Jacobian): the
+                                                     // linear pendulum's footstep is used
+  static constexpr unsigned kIntegrationLimit = 2u;  // an integration hit kMaxIntegrationSteps or a non-finite duration
+  static constexpr unsigned kTimingLimit = 4u;       // timing_iterations above kMaxTimingIterations was cut to it
+  static constexpr unsigned kExtensionLimit = 8u;    // the hybrid rule stopped at its cap still too slow
+  static constexpr int kMaxNewtonIterations = 100;
+  static constexpr int kMaxTimingIterations = 60;    // 2^-60 of the sample spacing: past double precision
+  static constexpr int kMaxExtensionSteps = 100;
   bool converged = false;
   int iterations = 0;
+  unsigned limits = 0;
   bool clamped = false;
   double extension = 0.0;                      // s added to the swing by the hybrid rule
   double timing_shift = 0.0;                   // s the switch moved by adaptive timing (< 0: earlier)
@@ -182,7 +204,7 @@ class PhaseSpacePlanner {
                double z_next, const PlannerParams& p, PlanResult& out) const noexcept;
   // velocities (ẋ at t′x, ẏ at t′y) after the switch for a footstep; also the positions there
   Eigen::Vector2d reversalVelocity(const PipState& s, const Eigen::Vector2d& foot, double z, const PlannerParams& p,
-                                   Eigen::Vector2d* position = nullptr) const noexcept;
+                                   Eigen::Vector2d* position = nullptr, bool* capped = nullptr) const noexcept;
   const PrismaticInvertedPendulum* pip_;
 };
 
