@@ -82,6 +82,8 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/wboscConfigVersion.
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/wboscConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/wboscConfigVersion.cmake
   DESTINATION ${WBOSC_PKG_DIR}/lib/cmake/wbosc)
 install(DIRECTORY models/hume DESTINATION ${WBOSC_PKG_DIR}/models FILES_MATCHING PATTERN "*.urdf" PATTERN "*.xml" PATTERN "*.json")
+# the scaling benchmark's test robots (models/legged/generate.py)
+install(DIRECTORY models/legged DESTINATION ${WBOSC_PKG_DIR}/models FILES_MATCHING PATTERN "*.urdf")
 # (python/wbosc/config/*.toml ships with the Python package sources)
 
 # The git commit the package is built from, for wbosc.version (run folders and campaign summaries

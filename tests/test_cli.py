@@ -49,8 +49,16 @@ def test_bench_json(tmp_path):
         assert rec["median_us"] <= rec["p99_us"] <= rec["p99_9_us"] <= rec["max_us"]
         assert rec["max_over_servo_period"] == pytest.approx(rec["max_us"] * 1500e-6)
         assert rec["own"]["max_us"] <= rec["max_us"] and sum(rec["outliers_above_p99_9"].values()) >= 1
+    # the scaling record: the DoF, contact and level sweeps, each against its own model's floor
+    scaling = [rec for rec in records if rec["name"].startswith("scaling.") and rec["name"] != "scaling.fit"]
+    assert sorted(r["nv"] for r in scaling if r["sweep"] == "dof") == [12, 15, 18, 22, 26, 30]
+    assert [r["contacts"] for r in scaling if r["sweep"] == "contacts"] == [1, 2, 4]
+    assert [r["levels"] for r in scaling if r["sweep"] == "levels"] == [1, 2, 3, 4, 5, 6]
+    assert all(r["ratio_to_floor"] > 1 and r["level_ranks"] == r["task_dims"] for r in scaling)
+    fit = next(rec for rec in records if rec["name"] == "scaling.fit")
+    assert {"tick_power_of_dof", "floor_power_of_dof", "tick_us_per_contact", "tick_us_per_level"} <= set(fit)
     for rec in records:
-        if "real_time_factor" in rec:
+        if "real_time_factor" in rec or rec["name"] == "scaling.fit":
             continue
         assert set(rec) >= {"name", "median_us", "p95_us", "max_us", "build_type"}
         assert 0 < rec["median_us"] <= rec["p95_us"] <= rec["max_us"]

@@ -17,6 +17,20 @@ def test_generated_files_up_to_date(tmp_path):
         assert installed == committed, f"installed {name} differs from the repository's"
 
 
+def test_legged_test_robots_up_to_date(tmp_path):
+    """models/legged/generate.py's robots (the scaling benchmark): committed, installed, and loading
+    with the DoF their legs give (6 + legs x joints per leg)."""
+    subprocess.run([sys.executable, str(REPO / "models/legged/generate.py"), str(tmp_path)], check=True)
+    assert sorted(p.stem for p in tmp_path.glob("*.urdf")) == sorted(wbosc.models.LEGGED)
+    for name, (legs, joints) in wbosc.models.LEGGED.items():
+        committed = (REPO / "models/legged" / f"{name}.urdf").read_text()
+        assert (tmp_path / f"{name}.urdf").read_text() == committed, f"{name}.urdf is stale: rerun models/legged/generate.py"
+        info = wbosc.models.legged(name)
+        assert info.urdf.read_text() == committed, f"installed {name}.urdf differs from the repository's"
+        model = info.robot_model()
+        assert model.nv == 6 + legs * joints and model.tracked_frames == [f"foot_{i}" for i in range(legs)]
+
+
 def test_hume_facts(hume_info):
     model = hume_info.robot_model()
     assert model.actuated_joint_names == hume_info.metadata["actuated_joints"]

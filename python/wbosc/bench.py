@@ -86,6 +86,156 @@ def bench_ticks(samples: int) -> list[dict]:
     return records
 
 
+def _scaling_cases() -> list[dict]:
+    """The scaling record's configurations (bench_scaling): the WBOSC tick on models of 12-30 DoF
+    (Hume, and models/legged/generate.py's triped and quadrupeds with 3-6 joints per leg) with two
+    contacts and the dual-support task set (CoM z, yaw, pitch, roll: one level); the quadruped
+    (18 DoF) on 1, 2 and 4 contacts with the same tasks; and the quadruped with 5 joints per leg
+    (26 DoF, 20 actuated) on two diagonal feet with 1-6 priority levels: CoM x, y, z; body
+    orientation; the two swing feet's positions; two joints of each swing leg."""
+    from .models import LEGGED
+
+    dual = [("com", "com", [2], "", 0), ("body", "orientation", [2, 1, 0], "", 0)]
+    cases = [{"sweep": "dof", "model": "hume", "contacts": ["lfoot", "rfoot"], "tasks": dual}]
+    cases += [{"sweep": "dof", "model": m, "contacts": ["foot_0", "foot_2"] if LEGGED[m][0] == 4 else ["foot_0", "foot_1"],
+               "tasks": dual} for m in LEGGED]
+    cases += [{"sweep": "contacts", "model": "quadruped", "contacts": [f"foot_{i}" for i in feet], "tasks": dual}
+              for feet in ([0], [0, 2], [0, 1, 2, 3])]
+    k = LEGGED["quadruped_k5"][1]
+    levels = [("com", "com", [0, 1, 2], ""), ("body", "orientation", [0, 1, 2], ""),
+              ("foot_1", "frame_position", [0, 1, 2], "foot_1"), ("foot_3", "frame_position", [0, 1, 2], "foot_3"),
+              ("leg_1", "joint_position", [k + 1, 2 * k - 1], ""), ("leg_3", "joint_position", [3 * k + 1, 4 * k - 1], "")]
+    cases += [{"sweep": "levels", "model": "quadruped_k5", "contacts": ["foot_0", "foot_2"],
+               "tasks": [t + (i,) for i, t in enumerate(levels[:n])]} for n in range(1, 7)]
+    return cases
+
+
+def _scaling_setup(case: dict, seed: int = 0):
+    """The model, a bent-knee state (q, v) and the controller of one scaling case."""
+    from .models import hume, legged
+
+    rng = np.random.default_rng(seed)
+    if case["model"] == "hume":
+        info = hume()
+        frames = list(info.foot_frames.values())
+    else:
+        info = legged(case["model"])
+        frames = list(info.foot_frames)
+    model = info.robot_model(tracked_frames=frames)
+    if case["model"] == "hume":
+        q, v = _hume_state(model, seed)
+    else:
+        legs, joints = info.metadata["legs"], info.metadata["joints_per_leg"]
+        knees = joints - 2
+        pose = np.tile([0.0, 0.6] + [-1.2 / knees] * knees, legs) + rng.normal(0.0, 0.05, legs * joints)
+        q = model.neutral_configuration()
+        q[2] = 0.45
+        q = model.with_joint_positions(q, pose)
+        v = rng.normal(0.0, 0.5, model.nv)
+    model.update(q, v)
+    tasks = [_core.TaskSpec(n, t, axes, frame=f, priority=p) for n, t, axes, f, p in case["tasks"]]
+    ctl = _core.WboscController(model, [_core.ContactSpec(f) for f in case["contacts"]], tasks, _core.WboscOptions())
+    for name in ctl.task_names:
+        t = ctl.task(name)
+        t.kp, t.kd = np.full(t.dim, 100.0), np.full(t.dim, 20.0)
+    return model, q, v, ctl
+
+
+def bench_scaling(samples: int, rounds: int = 10) -> list[dict]:
+    """How the WBOSC tick (model update + controller) grows with the DoF, the contacts and the
+    priority levels (_scaling_cases), each as a ratio to the dynamics floor (Pinocchio's CRBA +
+    nonlinear effects + joint Jacobians + Cholesky, as dynamics.floor.dual) of the same model in
+    the same run. The cases are timed round-robin, `rounds` times samples/rounds ticks each, and a
+    case's ratio is the median of its rounds' ratios: the machine's speed drifts by tens of per
+    cent within seconds while other work runs, and a tick and its floor measured seconds apart
+    gave ratios off by 2x. The pooled medians mix fast and slow moments; best_round_*_us (the
+    smallest of a case's round medians) compare across cases. One record per case, and
+    scaling.fit: the power of the DoF the tick, the controller and the floor grow with, and the
+    cost of one more contact and one more level (fitted within each round, median over rounds)."""
+    cases = _scaling_cases()
+    setups = [_scaling_setup(case) for case in cases]
+    per = max(20, samples // rounds)
+    runs = [[] for _ in cases]
+    for _ in range(rounds):
+        for k, (model, q, v, ctl) in enumerate(setups):
+            runs[k].append(_core.bench_tick(model, ctl, q, v, per))
+    out = []
+    for case, (model, q, v, ctl), res in zip(cases, setups, runs):
+        med = {key: np.array([np.median(r[key]) for r in res]) for key in ("tick", "floor", "controller")}
+        rec = _record(f"scaling.{case['sweep']}.{case['model']}.c{len(case['contacts'])}.l{ctl.num_levels}",
+                      np.concatenate([r["tick"] for r in res]), "c++")
+        rec.update(sweep=case["sweep"], model=case["model"], nv=model.nv, actuated=model.nv - 6,
+                   contacts=len(case["contacts"]), levels=ctl.num_levels, task_dims=[d for d, _ in ctl.level_ranks],
+                   level_ranks=[r for _, r in ctl.level_ranks], rounds=rounds,
+                   floor_median_us=float(np.median(np.concatenate([r["floor"] for r in res]))),
+                   controller_median_us=float(np.median(np.concatenate([r["controller"] for r in res]))),
+                   ratio_to_floor=float(np.median(med["tick"] / med["floor"])),
+                   controller_ratio_to_floor=float(np.median(med["controller"] / med["floor"])),
+                   # the least disturbed round's medians: absolute times comparable across cases
+                   best_round_tick_us=float(med["tick"].min()), best_round_controller_us=float(med["controller"].min()),
+                   best_round_floor_us=float(med["floor"].min()))
+        out.append(rec)
+    # the fits within each round (all its cases timed within about a second), median over rounds
+    def fit_rounds(sweep: str, key: str, what: str, log: bool) -> float:
+        ks = [k for k, case in enumerate(cases) if case["sweep"] == sweep]
+        x = np.array([out[k][key] for k in ks], float)
+        slopes = []
+        for r in range(rounds):
+            y = np.array([np.median(runs[k][r][what]) for k in ks])
+            slopes.append(np.polyfit(np.log(x), np.log(y), 1)[0] if log else np.polyfit(x, y, 1)[0])
+        return float(np.median(slopes))
+
+    def ratio_slope(sweep: str, key: str) -> float:
+        rs = [r for r in out if r["sweep"] == sweep]
+        return float(np.polyfit([r[key] for r in rs], [r["ratio_to_floor"] for r in rs], 1)[0])
+
+    fit = {"name": "scaling.fit", "build_type": _core.build_type, "rounds": rounds,
+           "tick_power_of_dof": fit_rounds("dof", "nv", "tick", True),
+           "controller_power_of_dof": fit_rounds("dof", "nv", "controller", True),
+           "floor_power_of_dof": fit_rounds("dof", "nv", "floor", True),
+           "tick_us_per_contact": fit_rounds("contacts", "contacts", "tick", False),
+           "ratio_per_contact": ratio_slope("contacts", "contacts"),
+           "tick_us_per_level": fit_rounds("levels", "levels", "tick", False),
+           "ratio_per_level": ratio_slope("levels", "levels")}
+    return out + [fit]
+
+
+def plot_scaling(records: list[dict], path) -> None:
+    """The scaling records as one figure: tick, controller and floor (µs, best_round_*) and the
+    tick's ratio to the floor against the DoF, the contacts and the priority levels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    for ax, (sweep, key, label) in zip(axes, (("dof", "nv", "DoF (nv)"), ("contacts", "contacts", "point contacts (quadruped, 18 DoF)"),
+                                               ("levels", "levels", "priority levels (quadruped k5, 26 DoF)"))):
+        rs = sorted((r for r in records if r.get("sweep") == sweep), key=lambda r: r[key])
+        x = [r[key] for r in rs]
+        ax.plot(x, [r["best_round_tick_us"] for r in rs], "o-", label="tick (update + WBOSC)")
+        ax.plot(x, [r["best_round_controller_us"] for r in rs], "s-", label="WBOSC controller")
+        ax.plot(x, [r["best_round_floor_us"] for r in rs], "^-", label="dynamics floor")
+        if sweep == "dof":
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.minorticks_off()
+        ax.set_xticks(x, [str(v) for v in x])
+        ax.set_xlabel(label)
+        ax.set_ylabel("µs (median, least disturbed round)")
+        ax.grid(alpha=0.3)
+        ratio = ax.twinx()
+        ratio.plot(x, [r["ratio_to_floor"] for r in rs], "k--", alpha=0.6, label="tick / floor")
+        ratio.set_ylabel("tick / floor")
+        ratio.set_ylim(0, max(r["ratio_to_floor"] for r in rs) * 1.15)
+        if sweep == "dof":
+            lines = ax.get_legend_handles_labels()[0] + ratio.get_legend_handles_labels()[0]
+            ax.legend(lines, [h.get_label() for h in lines], fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 # The world's default physics step is 1/3000 s, so that the 1.5 kHz servo tick is a whole number of
 # steps and the 0.2 ms link delays resolve as the paper's EtherCAT cycle does (docs/benchmarks.md).
 def bench_loop(duration: float = 5.0, repeats: int = 5) -> list[dict]:
@@ -403,7 +553,7 @@ def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None
         for name in ("dual", "single"):
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
     by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
-    return (bench_model(samples) + ticks + bench_estimator(samples) + bench_planner(min(samples, 2000))
+    return (bench_model(samples) + ticks + bench_scaling(samples) + bench_estimator(samples) + bench_planner(min(samples, 2000))
             + (bench_walking_ticks(walking_ticks) if walking_ticks else []) + bench_loop(loop_duration) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
                                          if campaign_runs else []))
 
@@ -421,6 +571,11 @@ def format_table(records: list[dict]) -> str:
                 lines.append(f"{'':34s} = machine scaling {r['machine_scaling']:.3f} (plain processes) x pool "
                              f"{r['pool_vs_plain']:.3f}; cores busy {100 * r['pool_utilisation']:.1f} %, "
                              f"CPU per run x{r['cpu_inflation']:.3f} with all cores busy")
+            continue
+        if r["name"] == "scaling.fit":
+            lines.append(f"{r['name']:34s} tick ~ nv^{r['tick_power_of_dof']:.2f} (floor ~ nv^{r['floor_power_of_dof']:.2f}, "
+                         f"controller ~ nv^{r['controller_power_of_dof']:.2f}); +{r['tick_us_per_contact']:.2f} µs a contact, "
+                         f"+{r['tick_us_per_level']:.2f} µs a level")
             continue
         if "real_time_factor" in r:
             extra = "".join(f"  {k}={v:.3f}" for k, v in r.items() if k.startswith(("share", "ratio")))

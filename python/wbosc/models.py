@@ -68,6 +68,20 @@ def hume() -> ModelInfo:
     return ModelInfo("hume", d / "hume.urdf", d / "hume.xml", json.loads((d / "hume.json").read_text()))
 
 
+# The scaling benchmark's point-foot robots (models/legged/generate.py): name -> (legs, joints per leg)
+LEGGED = {"triped": (3, 3), "quadruped": (4, 3), "quadruped_k4": (4, 4), "quadruped_k5": (4, 5), "quadruped_k6": (4, 6)}
+
+
+def legged(name: str) -> ModelInfo:
+    """One of the scaling benchmark's test robots (LEGGED): feet foot_0 ... foot_<legs - 1>; no MuJoCo world."""
+    if name not in LEGGED:
+        raise InputError(f"unknown test robot '{name}' (known: {', '.join(LEGGED)})")
+    legs, joints = LEGGED[name]
+    return ModelInfo(name, MODELS_DIR / "legged" / f"{name}.urdf", None,
+                     {"foot_frames": {f"foot_{i}": f"foot_{i}" for i in range(legs)}, "legs": legs,
+                      "joints_per_leg": joints})
+
+
 def load_model(spec: str | None = None) -> ModelInfo:
     """A shipped model by name (``hume``) or any URDF file by path."""
     if spec is None or spec == "hume":
