@@ -7,6 +7,8 @@ import pytest
 
 from wbosc import _core as c
 
+from .test_planner import _timing_case
+
 CURVED = (0.9, 0.07, 0.45, 0.75, 1.05, 1.35)  # the paper's platform surface (bench: planner.plan.curved)
 
 
@@ -83,19 +85,9 @@ def test_the_newton_cap_is_reached_exactly_on_a_map_it_cannot_solve():
     assert np.isfinite(r.footstep).all()
 
 
-def _timing_case():
-    """test_planner._timing_case: a push the nominal switch time cannot catch (clamped)."""
-    pip = c.PrismaticInvertedPendulum(c.FlatSurface(0.9), 1e-3)
-    p = c.PlannerParams()
-    p.kappa_x = p.kappa_y = 0.0
-    p.adapt_timing = True
-    p.min_time_to_switch = 0.05
-    p.max_timing_delay = 0.1
-    return c.PhaseSpacePlanner(pip), p, c.PipState(0.0, 0.55, -0.02, -0.05), np.array([0.0, 0.07, 0.0])
-
-
 def test_the_timing_bisection_stops_at_its_cap():
-    planner, p, now, stance = _timing_case()
+    pip, p, now, stance, _ = _timing_case(adapt=True)  # a push the nominal switch time cannot catch
+    planner = c.PhaseSpacePlanner(pip)
     p.timing_iterations = c.PlanResult.max_timing_iterations
     at_cap = planner.plan(now, stance, 0.3, -1, 0.0, p)
     assert "timing" not in at_cap.limit_names and at_cap.timing_shift < 0 and not at_cap.clamped
