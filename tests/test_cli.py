@@ -23,7 +23,8 @@ def test_info_hume():
 def test_bench_json(tmp_path):
     path = tmp_path / "b.json"
     r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--campaign-runs", "2", "--campaign-repeats",
-                "1", "--campaign-duration", "0.5", "--no-ray", "--walking-ticks", "900", "--json", str(path))
+                "1", "--campaign-duration", "0.5", "--no-ray", "--walking-ticks", "900", "--throughput-runs", "0",
+                "--json", str(path))
     assert r.returncode == 0, r.stderr
     records = json.loads(path.read_text())
     campaign = [rec for rec in records if rec["name"].startswith("campaign.")]
@@ -64,6 +65,21 @@ def test_bench_json(tmp_path):
         assert 0 < rec["median_us"] <= rec["p95_us"] <= rec["max_us"]
     r = run_cli("bench", "--walking-ticks", "-1")
     assert r.returncode == 2 and "--walking-ticks must be >= 0" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_campaign_throughput_record():
+    """Runs per core-hour of push-5 and terrain: one short run of each, its overhead the run's wall
+    minus its own simulation's wall."""
+    from wbosc import bench
+
+    recs = {r["name"]: r for r in bench.bench_campaign_throughput(1, duration=0.4)}
+    assert set(recs) == {"campaign.throughput.push-5", "campaign.throughput.terrain"}
+    for r in recs.values():
+        assert r["run_duration_s"] == pytest.approx(0.4, abs=1e-6)
+        assert r["runs_per_core_hour"] == pytest.approx(3600 / r["cpu_per_run_s"])
+        assert 0 < r["simulation_wall_per_run_s"] < r["wall_per_run_s"]
+        assert r["overhead_per_run_s"] == pytest.approx(r["wall_per_run_s"] - r["simulation_wall_per_run_s"])
+    assert "campaign.throughput.terrain" in bench.format_table(list(recs.values()))
 
 
 def test_bench_rejects_a_missing_tsid_program(tmp_path):

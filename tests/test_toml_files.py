@@ -72,3 +72,18 @@ def test_every_builtin_campaign_spec_and_its_run_configs_round_trip(name, tmp_pa
         cfg = spec.run_config(i)
         rc = exp.run_config_dict(exp.resolve(cfg), cfg.world or None)
         assert roundtrip(rc) == rc, i
+
+
+def test_config_load_parses_once_and_hands_out_copies(tmp_path, monkeypatch):
+    """config.load caches a file's tables (campaign runs read world.toml several times) but gives
+    each caller its own copy, and reads the file again once it changed."""
+    from wbosc import config
+
+    monkeypatch.setattr(config, "CONFIG_DIR", tmp_path)
+    monkeypatch.setattr(config, "_PARSED", {})
+    (tmp_path / "t.toml").write_text("[a]\nx = 1\n")
+    first = config.load("t")
+    first["a"]["x"] = 5
+    assert config.load("t") == {"a": {"x": 1}}
+    (tmp_path / "t.toml").write_text("[a]\nx = 22\n")
+    assert config.load("t") == {"a": {"x": 22}}

@@ -544,9 +544,54 @@ def bench_campaign(runs: int = 16, duration: float = 10.0, ray: bool = True, rep
     return out
 
 
+THROUGHPUT_CAMPAIGNS = ("push-5", "terrain")
+
+
+def bench_campaign_throughput(runs: int = 3, duration: float | None = None) -> list[dict]:
+    """Runs per core-hour of the built-in push-5 and terrain campaigns: their runs 1..`runs` as a
+    campaign worker runs them (campaign.worker.run_one, in this process, after run 0 as a warm-up),
+    each run's wall and CPU time, and its overhead = wall − the simulation's own wall (the time in
+    Simulation.run, from the run's real_time_factor): configuration, world and robot set-up,
+    metrics. Both parts of that difference come from the same run, so the machine's drift, which
+    makes the difference of two campaigns' walls (campaign.local's overhead) swing by ±10 %, cancels.
+    runs_per_core_hour = 3600 / the median CPU time of a run (what one busy core gives; the
+    sequential case, no pool). `duration` (s) overrides the spec's (tests)."""
+    import statistics
+
+    from .campaign import spec as spec_mod
+    from .campaign.worker import run_one
+
+    out = []
+    for name in THROUGHPUT_CAMPAIGNS:
+        d = spec_mod.load(name).to_dict()
+        if duration is not None:
+            d["campaign"]["duration"] = float(duration)
+        run_one(d, 0)  # imports, model files, caches
+        rows = [run_one(d, i) for i in range(1, runs + 1)]
+        bad = [r for r in rows if r.get("status") == "error"]
+        if bad:
+            from .errors import InputError
+
+            raise InputError(f"campaign throughput: a {name} run failed: {bad[0]['error']}")
+        wall = [r["wall_time_s"] for r in rows]
+        cpu = [r["cpu_time_s"] for r in rows]
+        sim = [r["duration_s"] / r["real_time_factor"] for r in rows]
+        over = [w - x for w, x in zip(wall, sim)]
+        out.append({"name": f"campaign.throughput.{name}", "build_type": _core.build_type, "runs": runs,
+                    "run_duration_s": float(statistics.median(r["duration_s"] for r in rows)),
+                    "wall_per_run_s": statistics.median(wall), "cpu_per_run_s": statistics.median(cpu),
+                    "simulation_wall_per_run_s": statistics.median(sim),
+                    "overhead_per_run_s": statistics.median(over), "overhead_min_s": min(over),
+                    "overhead_max_s": max(over),
+                    "overhead_fraction_of_run": statistics.median(o / w for o, w in zip(over, wall)),
+                    "runs_per_core_hour": 3600.0 / statistics.median(cpu),
+                    "runs_per_hour_wall": 3600.0 / statistics.median(wall)})
+    return out
+
+
 def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None, campaign_runs: int = 0,
         campaign_duration: float = 10.0, campaign_ray: bool = True, campaign_repeats: int = 3,
-        walking_ticks: int = 100_000) -> list[dict]:
+        walking_ticks: int = 100_000, throughput_runs: int = 3) -> list[dict]:
     ticks = bench_ticks(samples) + (bench_tsid(tsid, samples) if tsid else [])
     by = {r["name"]: r for r in ticks}
     if tsid:
@@ -554,14 +599,15 @@ def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
     by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
     return (bench_model(samples) + ticks + bench_scaling(samples) + bench_estimator(samples) + bench_planner(min(samples, 2000))
-            + (bench_walking_ticks(walking_ticks) if walking_ticks else []) + bench_loop(loop_duration) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
+            + (bench_walking_ticks(walking_ticks) if walking_ticks else []) + bench_loop(loop_duration)
+            + (bench_campaign_throughput(throughput_runs) if throughput_runs else []) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
                                          if campaign_runs else []))
 
 
 def format_table(records: list[dict]) -> str:
     lines = [f"{'name':34s} {'median_us':>10s} {'p95_us':>10s} {'max_us':>10s}  build    source"]
     for r in records:
-        if r["name"].startswith("campaign."):
+        if r["name"].startswith("campaign.") and "parallel_efficiency" in r:
             lines.append(f"{r['name']:34s} parallel efficiency {r['parallel_efficiency']:.3f} "
                          f"({r['parallel_efficiency_after_start']:.3f} after start-up), {r['runs']} runs x "
                          f"{r['run_duration_s']:g} s on {r['jobs']} jobs"
@@ -571,6 +617,12 @@ def format_table(records: list[dict]) -> str:
                 lines.append(f"{'':34s} = machine scaling {r['machine_scaling']:.3f} (plain processes) x pool "
                              f"{r['pool_vs_plain']:.3f}; cores busy {100 * r['pool_utilisation']:.1f} %, "
                              f"CPU per run x{r['cpu_inflation']:.3f} with all cores busy")
+            continue
+        if r["name"].startswith("campaign.throughput."):
+            lines.append(f"{r['name']:34s} {r['runs_per_core_hour']:.0f} runs per core-hour ({r['run_duration_s']:g} s runs, "
+                         f"CPU {r['cpu_per_run_s']:.2f} s a run); overhead {1e3 * r['overhead_per_run_s']:.0f} ms a run "
+                         f"({100 * r['overhead_fraction_of_run']:.1f} %; {1e3 * r['overhead_min_s']:.0f}-"
+                         f"{1e3 * r['overhead_max_s']:.0f} ms)")
             continue
         if r["name"] == "scaling.fit":
             lines.append(f"{r['name']:34s} tick ~ nv^{r['tick_power_of_dof']:.2f} (floor ~ nv^{r['floor_power_of_dof']:.2f}, "

@@ -164,10 +164,12 @@ def _cmd_bench(args) -> int:
         raise InputError("--campaign-runs must be >= 0, --campaign-duration positive and --campaign-repeats >= 1")
     if args.walking_ticks < 0:
         raise InputError(f"--walking-ticks must be >= 0, got {args.walking_ticks}")
+    if args.throughput_runs < 0:
+        raise InputError(f"--throughput-runs must be >= 0, got {args.throughput_runs}")
     records = bench.run(samples=args.samples, loop_duration=args.loop_duration, tsid=args.tsid,
                         campaign_runs=args.campaign_runs, campaign_duration=args.campaign_duration,
                         campaign_ray=not args.no_ray, campaign_repeats=args.campaign_repeats,
-                        walking_ticks=args.walking_ticks)
+                        walking_ticks=args.walking_ticks, throughput_runs=args.throughput_runs)
     print(bench.format_table(records))
     if args.json:
         bench.write_json(records, args.json)
@@ -274,6 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument("--walking-ticks", type=int, default=100_000, metavar="N",
                     help="worst case of the walking robot tick: at least N closed-loop ticks on flat ground, "
                          "with pushes and on the platform (0: skip)")
+    pb.add_argument("--throughput-runs", type=int, default=3, metavar="N",
+                    help="runs per core-hour of the push-5 and terrain campaigns: N runs of each (0: skip)")
     pb.add_argument("--tsid", default=None, metavar="PROGRAM",
                     help="the TSID benchmark program (build/tsid-bench/tsid_bench, built by `make bench`): "
                          "adds tsid.tick.dual/single on the same model and state")

@@ -15,9 +15,21 @@ from ..errors import InputError
 CONFIG_DIR = pathlib.Path(__file__).resolve().parent
 
 
+_PARSED: dict = {}  # name -> (the file's (mtime_ns, size), its parsed tables)
+
+
 def load(name: str) -> dict:
-    with open(CONFIG_DIR / f"{name}.toml", "rb") as f:
-        return tomllib.load(f)
+    """A shipped configuration file's tables (a fresh copy the caller may change). Parsed once per
+    process while the file is unchanged: a campaign worker's run read world.toml up to three
+    times, 10 ms each (docs/benchmarks.md, campaign throughput)."""
+    path = CONFIG_DIR / f"{name}.toml"
+    st = path.stat()
+    key = (st.st_mtime_ns, st.st_size)
+    cached = _PARSED.get(name)
+    if cached is None or cached[0] != key:
+        with open(path, "rb") as f:
+            cached = _PARSED[name] = (key, tomllib.load(f))
+    return copy.deepcopy(cached[1])
 
 
 def dumps(d: dict) -> str:
