@@ -23,7 +23,7 @@ def test_info_hume():
 def test_bench_json(tmp_path):
     path = tmp_path / "b.json"
     r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--campaign-runs", "2", "--campaign-repeats",
-                "1", "--campaign-duration", "0.5", "--no-ray", "--walking-ticks", "900", "--throughput-runs", "0",
+                "1", "--campaign-duration", "0.5", "--no-ray", "--walking-ticks", "0", "--throughput-runs", "0",
                 "--json", str(path))
     assert r.returncode == 0, r.stderr
     records = json.loads(path.read_text())
@@ -41,15 +41,6 @@ def test_bench_json(tmp_path):
     assert set(loops) == {"loop.stand", "loop.physics_only"}
     assert all(rec["real_time_factor"] > 0 for rec in loops.values())
     assert {"wbosc.tick.dual", "wbosc.tick.single", "dynamics.floor.dual"} <= names
-    # the worst case of the walking tick: every scenario, its tails, and a replay that did the
-    # same work tick for tick (the closed loop is deterministic)
-    walking = {rec["name"]: rec for rec in records if rec["name"].startswith("walking.tick.")}
-    assert set(walking) == {"walking.tick.flat", "walking.tick.push", "walking.tick.terrain"}
-    for rec in walking.values():
-        assert rec["samples"] >= 900 and rec["replay_identical"]
-        assert rec["median_us"] <= rec["p99_us"] <= rec["p99_9_us"] <= rec["max_us"]
-        assert rec["max_over_servo_period"] == pytest.approx(rec["max_us"] * 1500e-6)
-        assert rec["own"]["max_us"] <= rec["max_us"] and sum(rec["outliers_above_p99_9"].values()) >= 1
     # the scaling record: the DoF, contact and level sweeps, each against its own model's floor
     scaling = [rec for rec in records if rec["name"].startswith("scaling.") and rec["name"] != "scaling.fit"]
     assert sorted(r["nv"] for r in scaling if r["sweep"] == "dof") == [12, 15, 18, 22, 26, 30]
@@ -65,6 +56,24 @@ def test_bench_json(tmp_path):
         assert 0 < rec["median_us"] <= rec["p95_us"] <= rec["max_us"]
     r = run_cli("bench", "--walking-ticks", "-1")
     assert r.returncode == 2 and "--walking-ticks must be >= 0" in r.stderr and "Traceback" not in r.stderr
+    r = run_cli("bench", "--throughput-runs", "-1")
+    assert r.returncode == 2 and "--throughput-runs must be >= 0" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_walking_tick_worst_case_record():
+    from wbosc import bench
+
+    records = bench.bench_walking_ticks(900)
+    # the worst case of the walking tick: every scenario, its tails, and a replay that did the
+    # same work tick for tick (the closed loop is deterministic)
+    walking = {rec["name"]: rec for rec in records if rec["name"].startswith("walking.tick.")}
+    assert set(walking) == {"walking.tick.flat", "walking.tick.push", "walking.tick.terrain"}
+    for rec in walking.values():
+        assert rec["samples"] >= 900 and rec["replay_identical"]
+        assert rec["median_us"] <= rec["p99_us"] <= rec["p99_9_us"] <= rec["max_us"]
+        assert rec["max_over_servo_period"] == pytest.approx(rec["max_us"] * 1500e-6)
+        assert rec["own"]["max_us"] <= rec["max_us"] and sum(rec["outliers_above_p99_9"].values()) >= 1
+    assert "walking.tick.terrain" in bench.format_table(records)
 
 
 def test_campaign_throughput_record():
