@@ -23,7 +23,8 @@ def test_info_hume():
 def test_bench_json(tmp_path):
     path = tmp_path / "b.json"
     r = run_cli("bench", "--samples", "50", "--loop-duration", "0.2", "--campaign-runs", "2", "--campaign-repeats",
-                "1", "--campaign-duration", "0.5", "--no-ray", "--json", str(path))
+                "1", "--campaign-duration", "0.5", "--no-ray", "--walking-ticks", "0", "--throughput-runs", "0",
+                "--json", str(path))
     assert r.returncode == 0, r.stderr
     records = json.loads(path.read_text())
     campaign = [rec for rec in records if rec["name"].startswith("campaign.")]
@@ -40,11 +41,54 @@ def test_bench_json(tmp_path):
     assert set(loops) == {"loop.stand", "loop.physics_only"}
     assert all(rec["real_time_factor"] > 0 for rec in loops.values())
     assert {"wbosc.tick.dual", "wbosc.tick.single", "dynamics.floor.dual"} <= names
+    # the scaling record: the DoF, contact and level sweeps, each against its own model's floor
+    scaling = [rec for rec in records if rec["name"].startswith("scaling.") and rec["name"] != "scaling.fit"]
+    assert sorted(r["nv"] for r in scaling if r["sweep"] == "dof") == [12, 15, 18, 22, 26, 30]
+    assert [r["contacts"] for r in scaling if r["sweep"] == "contacts"] == [1, 2, 4]
+    assert [r["levels"] for r in scaling if r["sweep"] == "levels"] == [1, 2, 3, 4, 5, 6]
+    assert all(r["ratio_to_floor"] > 1 and r["level_ranks"] == r["task_dims"] for r in scaling)
+    fit = next(rec for rec in records if rec["name"] == "scaling.fit")
+    assert {"tick_power_of_dof", "floor_power_of_dof", "tick_us_per_contact", "tick_us_per_level"} <= set(fit)
     for rec in records:
-        if "real_time_factor" in rec:
+        if "real_time_factor" in rec or rec["name"] == "scaling.fit":
             continue
         assert set(rec) >= {"name", "median_us", "p95_us", "max_us", "build_type"}
         assert 0 < rec["median_us"] <= rec["p95_us"] <= rec["max_us"]
+    r = run_cli("bench", "--walking-ticks", "-1")
+    assert r.returncode == 2 and "--walking-ticks must be >= 0" in r.stderr and "Traceback" not in r.stderr
+    r = run_cli("bench", "--throughput-runs", "-1")
+    assert r.returncode == 2 and "--throughput-runs must be >= 0" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_walking_tick_worst_case_record():
+    from wbosc import bench
+
+    records = bench.bench_walking_ticks(900)
+    # the worst case of the walking tick: every scenario, its tails, and a replay that did the
+    # same work tick for tick (the closed loop is deterministic)
+    walking = {rec["name"]: rec for rec in records if rec["name"].startswith("walking.tick.")}
+    assert set(walking) == {"walking.tick.flat", "walking.tick.push", "walking.tick.terrain"}
+    for rec in walking.values():
+        assert rec["samples"] >= 900 and rec["replay_identical"]
+        assert rec["median_us"] <= rec["p99_us"] <= rec["p99_9_us"] <= rec["max_us"]
+        assert rec["max_over_servo_period"] == pytest.approx(rec["max_us"] * 1500e-6)
+        assert rec["own"]["max_us"] <= rec["max_us"] and sum(rec["outliers_above_p99_9"].values()) >= 1
+    assert "walking.tick.terrain" in bench.format_table(records)
+
+
+def test_campaign_throughput_record():
+    """Runs per core-hour of push-5 and terrain: one short run of each, its overhead the run's wall
+    minus its own simulation's wall."""
+    from wbosc import bench
+
+    recs = {r["name"]: r for r in bench.bench_campaign_throughput(1, duration=0.4)}
+    assert set(recs) == {"campaign.throughput.push-5", "campaign.throughput.terrain"}
+    for r in recs.values():
+        assert r["run_duration_s"] == pytest.approx(0.4, abs=1e-6)
+        assert r["runs_per_core_hour"] == pytest.approx(3600 / r["cpu_per_run_s"])
+        assert 0 < r["simulation_wall_per_run_s"] < r["wall_per_run_s"]
+        assert r["overhead_per_run_s"] == pytest.approx(r["wall_per_run_s"] - r["simulation_wall_per_run_s"])
+    assert "campaign.throughput.terrain" in bench.format_table(list(recs.values()))
 
 
 def test_bench_rejects_a_missing_tsid_program(tmp_path):

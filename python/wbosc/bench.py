@@ -86,6 +86,156 @@ def bench_ticks(samples: int) -> list[dict]:
     return records
 
 
+def _scaling_cases() -> list[dict]:
+    """The scaling record's configurations (bench_scaling): the WBOSC tick on models of 12-30 DoF
+    (Hume, and models/legged/generate.py's triped and quadrupeds with 3-6 joints per leg) with two
+    contacts and the dual-support task set (CoM z, yaw, pitch, roll: one level); the quadruped
+    (18 DoF) on 1, 2 and 4 contacts with the same tasks; and the quadruped with 5 joints per leg
+    (26 DoF, 20 actuated) on two diagonal feet with 1-6 priority levels: CoM x, y, z; body
+    orientation; the two swing feet's positions; two joints of each swing leg."""
+    from .models import LEGGED
+
+    dual = [("com", "com", [2], "", 0), ("body", "orientation", [2, 1, 0], "", 0)]
+    cases = [{"sweep": "dof", "model": "hume", "contacts": ["lfoot", "rfoot"], "tasks": dual}]
+    cases += [{"sweep": "dof", "model": m, "contacts": ["foot_0", "foot_2"] if LEGGED[m][0] == 4 else ["foot_0", "foot_1"],
+               "tasks": dual} for m in LEGGED]
+    cases += [{"sweep": "contacts", "model": "quadruped", "contacts": [f"foot_{i}" for i in feet], "tasks": dual}
+              for feet in ([0], [0, 2], [0, 1, 2, 3])]
+    k = LEGGED["quadruped_k5"][1]
+    levels = [("com", "com", [0, 1, 2], ""), ("body", "orientation", [0, 1, 2], ""),
+              ("foot_1", "frame_position", [0, 1, 2], "foot_1"), ("foot_3", "frame_position", [0, 1, 2], "foot_3"),
+              ("leg_1", "joint_position", [k + 1, 2 * k - 1], ""), ("leg_3", "joint_position", [3 * k + 1, 4 * k - 1], "")]
+    cases += [{"sweep": "levels", "model": "quadruped_k5", "contacts": ["foot_0", "foot_2"],
+               "tasks": [t + (i,) for i, t in enumerate(levels[:n])]} for n in range(1, 7)]
+    return cases
+
+
+def _scaling_setup(case: dict, seed: int = 0):
+    """The model, a bent-knee state (q, v) and the controller of one scaling case."""
+    from .models import hume, legged
+
+    rng = np.random.default_rng(seed)
+    if case["model"] == "hume":
+        info = hume()
+        frames = list(info.foot_frames.values())
+    else:
+        info = legged(case["model"])
+        frames = list(info.foot_frames)
+    model = info.robot_model(tracked_frames=frames)
+    if case["model"] == "hume":
+        q, v = _hume_state(model, seed)
+    else:
+        legs, joints = info.metadata["legs"], info.metadata["joints_per_leg"]
+        knees = joints - 2
+        pose = np.tile([0.0, 0.6] + [-1.2 / knees] * knees, legs) + rng.normal(0.0, 0.05, legs * joints)
+        q = model.neutral_configuration()
+        q[2] = 0.45
+        q = model.with_joint_positions(q, pose)
+        v = rng.normal(0.0, 0.5, model.nv)
+    model.update(q, v)
+    tasks = [_core.TaskSpec(n, t, axes, frame=f, priority=p) for n, t, axes, f, p in case["tasks"]]
+    ctl = _core.WboscController(model, [_core.ContactSpec(f) for f in case["contacts"]], tasks, _core.WboscOptions())
+    for name in ctl.task_names:
+        t = ctl.task(name)
+        t.kp, t.kd = np.full(t.dim, 100.0), np.full(t.dim, 20.0)
+    return model, q, v, ctl
+
+
+def bench_scaling(samples: int, rounds: int = 10) -> list[dict]:
+    """How the WBOSC tick (model update + controller) grows with the DoF, the contacts and the
+    priority levels (_scaling_cases), each as a ratio to the dynamics floor (Pinocchio's CRBA +
+    nonlinear effects + joint Jacobians + Cholesky, as dynamics.floor.dual) of the same model in
+    the same run. The cases are timed round-robin, `rounds` times samples/rounds ticks each, and a
+    case's ratio is the median of its rounds' ratios: the machine's speed drifts by tens of per
+    cent within seconds while other work runs, and a tick and its floor measured seconds apart
+    gave ratios off by 2x. The pooled medians mix fast and slow moments; best_round_*_us (the
+    smallest of a case's round medians) compare across cases. One record per case, and
+    scaling.fit: the power of the DoF the tick, the controller and the floor grow with, and the
+    cost of one more contact and one more level (fitted within each round, median over rounds)."""
+    cases = _scaling_cases()
+    setups = [_scaling_setup(case) for case in cases]
+    per = max(20, samples // rounds)
+    runs = [[] for _ in cases]
+    for _ in range(rounds):
+        for k, (model, q, v, ctl) in enumerate(setups):
+            runs[k].append(_core.bench_tick(model, ctl, q, v, per))
+    out = []
+    for case, (model, q, v, ctl), res in zip(cases, setups, runs):
+        med = {key: np.array([np.median(r[key]) for r in res]) for key in ("tick", "floor", "controller")}
+        rec = _record(f"scaling.{case['sweep']}.{case['model']}.c{len(case['contacts'])}.l{ctl.num_levels}",
+                      np.concatenate([r["tick"] for r in res]), "c++")
+        rec.update(sweep=case["sweep"], model=case["model"], nv=model.nv, actuated=model.nv - 6,
+                   contacts=len(case["contacts"]), levels=ctl.num_levels, task_dims=[d for d, _ in ctl.level_ranks],
+                   level_ranks=[r for _, r in ctl.level_ranks], rounds=rounds,
+                   floor_median_us=float(np.median(np.concatenate([r["floor"] for r in res]))),
+                   controller_median_us=float(np.median(np.concatenate([r["controller"] for r in res]))),
+                   ratio_to_floor=float(np.median(med["tick"] / med["floor"])),
+                   controller_ratio_to_floor=float(np.median(med["controller"] / med["floor"])),
+                   # the least disturbed round's medians: absolute times comparable across cases
+                   best_round_tick_us=float(med["tick"].min()), best_round_controller_us=float(med["controller"].min()),
+                   best_round_floor_us=float(med["floor"].min()))
+        out.append(rec)
+    # the fits within each round (all its cases timed within about a second), median over rounds
+    def fit_rounds(sweep: str, key: str, what: str, log: bool) -> float:
+        ks = [k for k, case in enumerate(cases) if case["sweep"] == sweep]
+        x = np.array([out[k][key] for k in ks], float)
+        slopes = []
+        for r in range(rounds):
+            y = np.array([np.median(runs[k][r][what]) for k in ks])
+            slopes.append(np.polyfit(np.log(x), np.log(y), 1)[0] if log else np.polyfit(x, y, 1)[0])
+        return float(np.median(slopes))
+
+    def ratio_slope(sweep: str, key: str) -> float:
+        rs = [r for r in out if r["sweep"] == sweep]
+        return float(np.polyfit([r[key] for r in rs], [r["ratio_to_floor"] for r in rs], 1)[0])
+
+    fit = {"name": "scaling.fit", "build_type": _core.build_type, "rounds": rounds,
+           "tick_power_of_dof": fit_rounds("dof", "nv", "tick", True),
+           "controller_power_of_dof": fit_rounds("dof", "nv", "controller", True),
+           "floor_power_of_dof": fit_rounds("dof", "nv", "floor", True),
+           "tick_us_per_contact": fit_rounds("contacts", "contacts", "tick", False),
+           "ratio_per_contact": ratio_slope("contacts", "contacts"),
+           "tick_us_per_level": fit_rounds("levels", "levels", "tick", False),
+           "ratio_per_level": ratio_slope("levels", "levels")}
+    return out + [fit]
+
+
+def plot_scaling(records: list[dict], path) -> None:
+    """The scaling records as one figure: tick, controller and floor (µs, best_round_*) and the
+    tick's ratio to the floor against the DoF, the contacts and the priority levels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    for ax, (sweep, key, label) in zip(axes, (("dof", "nv", "DoF (nv)"), ("contacts", "contacts", "point contacts (quadruped, 18 DoF)"),
+                                               ("levels", "levels", "priority levels (quadruped k5, 26 DoF)"))):
+        rs = sorted((r for r in records if r.get("sweep") == sweep), key=lambda r: r[key])
+        x = [r[key] for r in rs]
+        ax.plot(x, [r["best_round_tick_us"] for r in rs], "o-", label="tick (update + WBOSC)")
+        ax.plot(x, [r["best_round_controller_us"] for r in rs], "s-", label="WBOSC controller")
+        ax.plot(x, [r["best_round_floor_us"] for r in rs], "^-", label="dynamics floor")
+        if sweep == "dof":
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.minorticks_off()
+        ax.set_xticks(x, [str(v) for v in x])
+        ax.set_xlabel(label)
+        ax.set_ylabel("µs (median, least disturbed round)")
+        ax.grid(alpha=0.3)
+        ratio = ax.twinx()
+        ratio.plot(x, [r["ratio_to_floor"] for r in rs], "k--", alpha=0.6, label="tick / floor")
+        ratio.set_ylabel("tick / floor")
+        ratio.set_ylim(0, max(r["ratio_to_floor"] for r in rs) * 1.15)
+        if sweep == "dof":
+            lines = ax.get_legend_handles_labels()[0] + ratio.get_legend_handles_labels()[0]
+            ax.legend(lines, [h.get_label() for h in lines], fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 # The world's default physics step is 1/3000 s, so that the 1.5 kHz servo tick is a whole number of
 # steps and the 0.2 ms link delays resolve as the paper's EtherCAT cycle does (docs/benchmarks.md).
 def bench_loop(duration: float = 5.0, repeats: int = 5) -> list[dict]:
@@ -149,6 +299,128 @@ def bench_planner(samples: int) -> list[dict]:
             ("planner.plan.terrain", terrain.com_surface, _core.PipState(0.6, 0.3, 0.0, -0.2), [0.55, 0.14, 0.0])):
         planner = _core.PhaseSpacePlanner(_core.PrismaticInvertedPendulum(surface))
         out.append(_record(name, _core.bench_planner(planner, state, np.array(stance), 0.15, p, samples), "c++"))
+    return out
+
+
+SERVO_PERIOD_US = 1e6 / 1500.0  # the robot software's tick (config/world.toml servo rate)
+_PREEMPTED_RATIO = 2.0          # a tick whose wall time is this many times its CPU time lost the core
+
+
+def _walking_scenarios() -> list[tuple[str, dict]]:
+    """The closed-loop runs of the worst-case record, each a (name, balance.simulate keywords):
+    flat ground; 5 N s pushes (0.1 s, a new direction every 2 s from 3 s: the re-plans in the
+    landing); the 7 cm platform crossing (the CoM surface of the perceived height map, curved
+    over the platform's edges, and the second plan with the footstep's own ground)."""
+    from .experiments import balance
+
+    golden = np.radians(137.5)
+    pushes = [{"start": t, "duration": 0.1, "force": [50.0 * np.cos(k * golden), 50.0 * np.sin(k * golden), 0.0]}
+              for k, t in enumerate(np.arange(3.0, 20.0, 2.0))]
+    terrain = balance.terrain_params("platform")
+    return [("flat", {"duration": 70.0}),
+            ("push", {"duration": 20.0, "pushes": pushes}),
+            ("terrain", {"duration": balance._terrain_duration(None), "params": terrain})]
+
+
+def _tick_outliers(rows, starts, threshold: float, replay=None) -> tuple[dict, list[dict]]:
+    """The ticks above `threshold` µs by cause, each counted once, in this order: preempted (an
+    involuntary context switch during the tick), lost the core without one (wall time at least
+    _PREEMPTED_RATIO x the thread's CPU time: interrupts or the hypervisor), not repeated (the same
+    tick of the deterministic replay, `replay` µs, stayed under the threshold: the machine, not
+    the work), first tick of a run, first tick of a simulated second (run_with_progress hands back
+    to Python every second: the tick after it starts with cold caches), page faults, a re-plan, a
+    plan, none of these. And the ten worst ticks."""
+    wall, cpu, minflt, nivcsw, plan = rows[:, 0], rows[:, 1], rows[:, 2] + rows[:, 8], rows[:, 3], rows[:, 4]
+    first = np.zeros(len(rows), bool)
+    first[starts] = True
+    causes = {"preempted": nivcsw > 0, "core_lost": wall >= _PREEMPTED_RATIO * cpu,
+              "not_repeated": (replay <= threshold) if replay is not None else np.zeros(len(rows), bool),
+              "first_tick": first, "chunk_start": _chunk_start(rows[:, 7]), "page_faults": minflt > 0,
+              "replan": plan == 2, "plan": plan == 1}
+    counts = dict.fromkeys(list(causes) + ["unexplained"], 0)
+    for i in np.flatnonzero(wall > threshold):
+        counts[next((c for c, m in causes.items() if m[i]), "unexplained")] += 1
+    worst = [{"wall_us": float(wall[i]), "cpu_us": float(cpu[i]), "time_s": float(rows[i, 7]), "phase": int(rows[i, 6]),
+              "plan": int(plan[i]), "plan_iterations": int(rows[i, 5]), "page_faults": int(minflt[i]),
+              "involuntary_switches": int(nivcsw[i]), "first_tick": bool(first[i]),
+              **({"replay_wall_us": float(replay[i])} if replay is not None else {})}
+             for i in np.argsort(wall)[::-1][:10]]
+    return counts, worst
+
+
+def _chunk_start(t):
+    """Ticks at a whole simulated second (after 0): the first of each sim.run(1.0) chunk."""
+    return (t > 0.5) & (np.abs(t - np.round(t)) < 1e-6)
+
+
+def _percentiles(x) -> dict:
+    x = np.asarray(x, float)
+    if not x.size:
+        return {"samples": 0}
+    return {"samples": int(x.size), "median_us": float(np.median(x)), "p95_us": float(np.percentile(x, 95)),
+            "p99_us": float(np.percentile(x, 99)), "p99_9_us": float(np.percentile(x, 99.9)), "max_us": float(x.max())}
+
+
+def _timed_runs(kw: dict, ticks: int):
+    """balance.simulate runs of one scenario, seeds 0, 1, ..., until `ticks` robot ticks:
+    (TickTimer rows of all of them, the index of each run's first row, runs, falls)."""
+    from .experiments import balance
+
+    parts, starts, runs, falls, n = [], [], 0, 0, 0
+    while n < ticks:
+        timer = _core.TickTimer(ticks + 10)
+        duration = min(kw["duration"], (ticks - n + 2) / 1500.0)
+        _, _, fell, _ = balance.simulate("realistic", seed=runs, **dict(kw, duration=duration), tick_timer=timer)
+        rows = timer.rows()
+        starts.append(n)
+        parts.append(rows)
+        n += len(rows)
+        runs += 1
+        falls += bool(fell)
+    return np.concatenate(parts), starts, runs, falls
+
+
+def bench_walking_ticks(ticks: int = 100_000) -> list[dict]:
+    """The worst case of the whole robot tick (estimator, fault checks, stepping state machine,
+    planner when it runs, model update, WBOSC) of the walking behaviour in the closed loop, at
+    least `ticks` ticks per scenario (_walking_scenarios; realistic world), each tick timed in C++
+    (_core.TickTimer): median, p99, p99.9, max and max / servo period of the wall time; the same
+    of the thread's CPU time; the planning ticks apart; the ticks above p99.9 by cause
+    (_tick_outliers). Each scenario runs twice: the world and the robot are deterministic, so the
+    replay does the same work tick for tick, and the smaller of a tick's two times ("own") is what
+    the software costs with the machine's interruptions (another process, interrupts) filtered
+    out: a tick slow in both runs is slow by its work."""
+    out = []
+    for name, kw in _walking_scenarios():
+        rows, starts, runs, falls = _timed_runs(kw, ticks)
+        replay = _timed_runs(kw, ticks)[0]
+        same = replay.shape == rows.shape and np.array_equal(replay[:, [4, 5, 6, 7]], rows[:, [4, 5, 6, 7]])
+        wall, cpu, plan = rows[:, 0], rows[:, 1], rows[:, 4]
+        rec = {"name": f"walking.tick.{name}", "build_type": _core.build_type, "source": "c++", "runs": runs,
+               "falls": falls, **_percentiles(wall)}
+        rec["max_over_servo_period"] = rec["max_us"] / SERVO_PERIOD_US
+        rec["cpu"] = _percentiles(cpu)
+        rec["cpu"]["max_over_servo_period"] = rec["cpu"]["max_us"] / SERVO_PERIOD_US
+        rec["replay_identical"] = bool(same)
+        if same:
+            own = np.minimum(wall, replay[:, 0])
+            rec["own"] = {**_percentiles(own), "max_over_servo_period": float(own.max() / SERVO_PERIOD_US),
+                          "plan_ticks_max_us": float(own[plan > 0].max(initial=0.0)),
+                          "other_ticks_max_us": float(own[plan == 0].max(initial=0.0)),
+                          "chunk_start_ticks_max_us": float(own[_chunk_start(rows[:, 7])].max(initial=0.0)),
+                          "worst": [{"own_us": float(own[i]), "plan": int(plan[i]), "phase": int(rows[i, 6]),
+                                     "time_s": float(rows[i, 7]), "plan_iterations": int(rows[i, 5]),
+                                     "chunk_start": bool(_chunk_start(rows[i:i + 1, 7])[0])}
+                                    for i in np.argsort(own)[::-1][:5]]}
+        rec["plan_ticks"] = {**_percentiles(wall[plan == 1]), "cpu_max_us": float(cpu[plan == 1].max(initial=0.0)),
+                             "max_iterations": int(rows[plan == 1, 5].max(initial=0))}
+        rec["replan_ticks"] = {**_percentiles(wall[plan == 2]), "cpu_max_us": float(cpu[plan == 2].max(initial=0.0))}
+        rec["other_ticks"] = _percentiles(wall[plan == 0])
+        rec["outliers_above_p99_9"], rec["worst_ticks"] = _tick_outliers(rows, starts, rec["p99_9_us"],
+                                                                          replay[:, 0] if same else None)
+        rec["ticks_with_page_faults"] = int(((rows[:, 2] + rows[:, 8]) > 0).sum())
+        rec["ticks_preempted"] = int((rows[:, 3] > 0).sum())
+        out.append(rec)
     return out
 
 
@@ -272,23 +544,70 @@ def bench_campaign(runs: int = 16, duration: float = 10.0, ray: bool = True, rep
     return out
 
 
+THROUGHPUT_CAMPAIGNS = ("push-5", "terrain")
+
+
+def bench_campaign_throughput(runs: int = 3, duration: float | None = None) -> list[dict]:
+    """Runs per core-hour of the built-in push-5 and terrain campaigns: their runs 1..`runs` as a
+    campaign worker runs them (campaign.worker.run_one, in this process, after run 0 as a warm-up),
+    each run's wall and CPU time, and its overhead = wall − the simulation's own wall (the time in
+    Simulation.run, from the run's real_time_factor): configuration, world and robot set-up,
+    metrics. Both parts of that difference come from the same run, so the machine's drift, which
+    makes the difference of two campaigns' walls (campaign.local's overhead) swing by ±10 %, cancels.
+    runs_per_core_hour = 3600 / the median CPU time of a run (what one busy core gives; the
+    sequential case, no pool). `duration` (s) overrides the spec's (tests)."""
+    import statistics
+
+    from .campaign import spec as spec_mod
+    from .campaign.worker import run_one
+
+    out = []
+    for name in THROUGHPUT_CAMPAIGNS:
+        d = spec_mod.load(name).to_dict()
+        if duration is not None:
+            d["campaign"]["duration"] = float(duration)
+        run_one(d, 0)  # imports, model files, caches
+        rows = [run_one(d, i) for i in range(1, runs + 1)]
+        bad = [r for r in rows if r.get("status") == "error"]
+        if bad:
+            from .errors import InputError
+
+            raise InputError(f"campaign throughput: a {name} run failed: {bad[0]['error']}")
+        wall = [r["wall_time_s"] for r in rows]
+        cpu = [r["cpu_time_s"] for r in rows]
+        sim = [r["duration_s"] / r["real_time_factor"] for r in rows]
+        over = [w - x for w, x in zip(wall, sim)]
+        out.append({"name": f"campaign.throughput.{name}", "build_type": _core.build_type, "runs": runs,
+                    "run_duration_s": float(statistics.median(r["duration_s"] for r in rows)),
+                    "wall_per_run_s": statistics.median(wall), "cpu_per_run_s": statistics.median(cpu),
+                    "simulation_wall_per_run_s": statistics.median(sim),
+                    "overhead_per_run_s": statistics.median(over), "overhead_min_s": min(over),
+                    "overhead_max_s": max(over),
+                    "overhead_fraction_of_run": statistics.median(o / w for o, w in zip(over, wall)),
+                    "runs_per_core_hour": 3600.0 / statistics.median(cpu),
+                    "runs_per_hour_wall": 3600.0 / statistics.median(wall)})
+    return out
+
+
 def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None, campaign_runs: int = 0,
-        campaign_duration: float = 10.0, campaign_ray: bool = True, campaign_repeats: int = 3) -> list[dict]:
+        campaign_duration: float = 10.0, campaign_ray: bool = True, campaign_repeats: int = 3,
+        walking_ticks: int = 100_000, throughput_runs: int = 3) -> list[dict]:
     ticks = bench_ticks(samples) + (bench_tsid(tsid, samples) if tsid else [])
     by = {r["name"]: r for r in ticks}
     if tsid:
         for name in ("dual", "single"):
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
     by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
-    return (bench_model(samples) + ticks + bench_estimator(samples) + bench_planner(min(samples, 2000))
-            + bench_loop(loop_duration) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
+    return (bench_model(samples) + ticks + bench_scaling(samples) + bench_estimator(samples) + bench_planner(min(samples, 2000))
+            + (bench_walking_ticks(walking_ticks) if walking_ticks else []) + bench_loop(loop_duration)
+            + (bench_campaign_throughput(throughput_runs) if throughput_runs else []) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
                                          if campaign_runs else []))
 
 
 def format_table(records: list[dict]) -> str:
     lines = [f"{'name':34s} {'median_us':>10s} {'p95_us':>10s} {'max_us':>10s}  build    source"]
     for r in records:
-        if r["name"].startswith("campaign."):
+        if r["name"].startswith("campaign.") and "parallel_efficiency" in r:
             lines.append(f"{r['name']:34s} parallel efficiency {r['parallel_efficiency']:.3f} "
                          f"({r['parallel_efficiency_after_start']:.3f} after start-up), {r['runs']} runs x "
                          f"{r['run_duration_s']:g} s on {r['jobs']} jobs"
@@ -299,11 +618,27 @@ def format_table(records: list[dict]) -> str:
                              f"{r['pool_vs_plain']:.3f}; cores busy {100 * r['pool_utilisation']:.1f} %, "
                              f"CPU per run x{r['cpu_inflation']:.3f} with all cores busy")
             continue
+        if r["name"].startswith("campaign.throughput."):
+            lines.append(f"{r['name']:34s} {r['runs_per_core_hour']:.0f} runs per core-hour ({r['run_duration_s']:g} s runs, "
+                         f"CPU {r['cpu_per_run_s']:.2f} s a run); overhead {1e3 * r['overhead_per_run_s']:.0f} ms a run "
+                         f"({100 * r['overhead_fraction_of_run']:.1f} %; {1e3 * r['overhead_min_s']:.0f}-"
+                         f"{1e3 * r['overhead_max_s']:.0f} ms)")
+            continue
+        if r["name"] == "scaling.fit":
+            lines.append(f"{r['name']:34s} tick ~ nv^{r['tick_power_of_dof']:.2f} (floor ~ nv^{r['floor_power_of_dof']:.2f}, "
+                         f"controller ~ nv^{r['controller_power_of_dof']:.2f}); +{r['tick_us_per_contact']:.2f} µs a contact, "
+                         f"+{r['tick_us_per_level']:.2f} µs a level")
+            continue
         if "real_time_factor" in r:
             extra = "".join(f"  {k}={v:.3f}" for k, v in r.items() if k.startswith(("share", "ratio")))
             lines.append(f"{r['name']:34s} real-time factor {r['real_time_factor']:7.1f}  {r['build_type']}{extra}")
             continue
         extra = "".join(f"  {k}={r[k]:.2f}" for k in ("ratio_to_floor", "speedup_vs_tsid") if k in r)
+        if "p99_9_us" in r:
+            extra += f"  p99.9 {r['p99_9_us']:.1f}  max/servo period {r['max_over_servo_period']:.3f}"
+            if "own" in r:
+                extra += (f"  (own, best of 2 runs: p99.9 {r['own']['p99_9_us']:.1f}, max {r['own']['max_us']:.1f}"
+                          f" = {r['own']['max_over_servo_period']:.3f} of the period)")
         if r.get("solved") is False:
             extra += "  (QP not solved!)"
         lines.append(f"{r['name']:34s} {r['median_us']:10.3f} {r['p95_us']:10.3f} {r['max_us']:10.1f}  "
