@@ -18,7 +18,7 @@ def test_every_table_key_reaches_its_cpp_field():
     checked = 0
     for table, path in balance.HUME_TABLES.items():
         obj = balance._group(o, path)
-        for key, value in cfg[table].items():
+        for key, value in cfg.get(table, {}).items():
             if table == "planner" and key in balance._PLANNER_REFERENCE:
                 continue
             if table == "planner" and key in balance._PLANNER_PAIRS:
@@ -36,7 +36,7 @@ def test_unset_fields_keep_the_cpp_default():
     for table, path in balance.HUME_TABLES.items():
         obj, ref = balance._group(o, path), balance._group(defaults, path)
         for field in balance._fields(ref):
-            set_by_table = field in cfg[table] or (table == "planner" and field[:-2] in balance._PLANNER_PAIRS)
+            set_by_table = field in cfg.get(table, {}) or (table == "planner" and field[:-2] in balance._PLANNER_PAIRS)
             if not set_by_table and isinstance(getattr(ref, field), (int, float, bool, str)):
                 assert getattr(obj, field) == getattr(ref, field), f"[{table}] {field}"
 

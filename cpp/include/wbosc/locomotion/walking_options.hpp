@@ -89,7 +89,7 @@ struct DcmOptions {
   // the goal: the nominal step along x is the goal's own speed times the step period plus
   // goal_gain times the DCM's distance from the goal, this part at most max_goal_step (m) per step;
   // along y goal_gain times the gait's centre line's distance from goal_y, as much at most
-  double goal_gain = 0.2;
+  double goal_gain = 0.1;
   double max_goal_step = 0.05;
   // the footstep and switch time minimise
   //   offset_weight |b − b_nom|² + step_weight |u − u_nom|² + timing_weight (T − T_nom)²
