@@ -446,6 +446,41 @@ void dcmRules(long& allocations) {
     off.abort_margin = -1.0;
     CHECK(!DcmStepper(timing, replan, off, StepPlanningOptions{}, dcm, 0.01, terrain).swapFeet(lt));
   }
+  // ---- abort in the lifting: pushed toward the stance (right) foot while the left lifts from
+  // close beside it (8 cm): put back down at once, it is the next pivot sooner than landing beside
+  {
+    StepContext c = standing(StepEvent::kLifting, WalkPhase::kLifting, 0.02);
+    c.lift_start = c.swing_foot = Eigen::Vector3d(0.0, -0.02, 0.01);
+    c.com = Eigen::Vector3d(0.0, -0.06, 0.9);
+    c.com_velocity = Eigen::Vector3d(0.0, -0.5, 0.0);
+    DcmStepper d(timing, replan, choice, StepPlanningOptions{}, dcm, 0.01, terrain);
+    CHECK(d.abortStep(c));
+    const StepDecision a = d.decide(c);
+    CHECK(a.action == A::kLandNow);
+    CHECK((a.target - Eigen::Vector3d(0.0, -0.02, 0.01)).norm() < 1e-12);  // back at its lift-off point
+    CHECK_NEAR(a.landing_end, choice.abort_landing, 1e-12);
+    CHECK(d.aborts() == 1 && d.decide(c).action == A::kNone);  // once per step
+    StepContext l = standing(StepEvent::kLanding, WalkPhase::kLanding, 0.03);
+    l.com_velocity[0] += 0.5;
+    CHECK(d.decide(l).action == A::kNone);  // the aborted landing is not re-planned ...
+    StepContext t = standing(StepEvent::kTouchdown, WalkPhase::kLandTransition, timing.transition);
+    t.com = Eigen::Vector3d(0.0, 0.08, 0.9);
+    t.com_velocity = Eigen::Vector3d(0.0, 0.3, 0.0);
+    CHECK(!d.decide(t).step_again);  // ... nor stepped again: the stance foot steps next
+    (void)d.decide(standing(StepEvent::kDualSupport, WalkPhase::kDual, 0.0));
+    CHECK(d.decide(c).action == A::kLandNow);  // a new step may abort again
+    // the DCM within the margin of the stance foot, or the rule off: no abort
+    StepContext inside = c;
+    inside.com_velocity = Eigen::Vector3d(0.0, -0.1, 0.0);
+    CHECK(!d.abortStep(inside));
+    FootChoiceOptions off = choice;
+    off.abort_margin = -1.0;
+    CHECK(!DcmStepper(timing, replan, off, StepPlanningOptions{}, dcm, 0.01, terrain).abortStep(c));
+    // a wide stance: the lifted foot far out makes the aborted way's pivot far from the CoM
+    StepContext wide = c;
+    wide.lift_start = wide.swing_foot = Eigen::Vector3d(0.0, 0.7, 0.01);
+    CHECK(!d.abortStep(wide));
+  }
   allocations += scope.allocations();
 }
 

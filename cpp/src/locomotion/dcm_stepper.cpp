@@ -191,6 +191,44 @@ bool DcmStepper::restep(const StepContext& c) const noexcept {
   return captureOutsideLandedFoot(c, choice_.restep_margin, choice_.restep_consistency, foothold_.footRadius(), gravity_);
 }
 
+StepContext DcmStepper::after(const StepContext& c, const Eigen::Vector3d& pivot, const Eigen::Vector3d& landed,
+                              double duration) const noexcept {
+  StepContext n = c;
+  Eigen::Vector2d p = c.com.head<2>(), v = c.com_velocity.head<2>();
+  linearPendulumFlow(p, v, pivot.head<2>(), omegaAt(c, pivot), duration);
+  const double tc = std::max(0.0, planning_.params.dual_time);
+  n.com.head<2>() = p + v * tc;
+  n.com_velocity.head<2>() = v;
+  n.time = c.time + duration + tc;
+  n.stance_foot = landed;
+  n.swing_foot = n.lift_start = pivot;
+  n.swing_left = !c.swing_left;
+  return n;
+}
+
+DcmStepper::Solution DcmStepper::nextStep(const StepContext& n) const noexcept {
+  const WalkingTiming& T = timing_;
+  return solve(n, n.stance_foot, n.swing_left ? 1 : -1, T.lifting + dcm_.min_landing, T.lifting + T.landing,
+               T.lifting + dcm_.max_landing);
+}
+
+bool DcmStepper::abortStep(const StepContext& c) const noexcept {
+  if (choice_.abort_margin < 0.0 || odometryDisagrees(c, choice_.restep_consistency)) return false;
+  double omega;
+  const int side = c.swing_left ? 1 : -1;
+  if (lateralCaptureOutward(c, c.stance_foot, -side, foothold_.footRadius(), gravity_, omega) <= choice_.abort_margin)
+    return false;
+  // both ways on to the stance foot's own step: this foot lands where the law puts it (beside the
+  // stance foot, the reach box's inner bound) at its switch, or back at its lift-off point after
+  // abort_landing; the stance foot's step then has the smaller cost
+  const WalkingTiming& T = timing_;
+  const double rest = std::max(0.0, T.lifting - c.phase_time);
+  const Solution on = solve(c, c.stance_foot, side, rest + dcm_.min_landing, rest + T.landing, rest + dcm_.max_landing);
+  const Eigen::Vector3d landed(on.footstep[0], on.footstep[1], c.lift_start[2]);
+  const double keep = nextStep(after(c, c.stance_foot, landed, on.time_to_switch)).cost;
+  return nextStep(after(c, c.stance_foot, c.lift_start, choice_.abort_landing)).cost < keep;
+}
+
 bool DcmStepper::swapFeet(const StepContext& c) const noexcept {
   if (choice_.abort_margin < 0.0 || odometryDisagrees(c, choice_.restep_consistency)) return false;
   double omega;
@@ -213,12 +251,12 @@ StepDecision DcmStepper::decide(const StepContext& c) noexcept {
   const WalkingTiming& T = timing_;
   switch (c.event) {
     case StepEvent::kDualSupport:
-      swapped_ = false;
+      aborted_ = abort_used_ = false;
       return {};
     case StepEvent::kLiftTransition:
-      if (!swapped_ && swapFeet(c)) {
-        ++swaps_;
-        swapped_ = true;
+      if (!abort_used_ && swapFeet(c)) {
+        ++aborts_;
+        abort_used_ = true;
         StepDecision d;
         d.action = A::kSwapFeet;
         return d;
@@ -240,6 +278,15 @@ StepDecision DcmStepper::decide(const StepContext& c) noexcept {
       return {};
     case StepEvent::kLifting: {
       const double t = c.phase_time;
+      if (!abort_used_ && abortStep(c)) {
+        // the foot back down at its lift-off point, soon; the stance foot steps next
+        ++aborts_;
+        aborted_ = abort_used_ = planned_ = true;
+        early_ = 0.0;
+        target_ = foothold_.landingPoint(c.lift_start.head<2>());
+        landing_end_ = choice_.abort_landing;
+        return withTarget(A::kLandNow, landing_end_);
+      }
       if (!planned_ && t >= replan_.plan_fraction * T.lifting) {
         plan(c);
         if (replan_.early_landing_travel >= 0.0 && t < T.lifting && (leading_ || wideStep(c))) {
@@ -255,7 +302,7 @@ StepDecision DcmStepper::decide(const StepContext& c) noexcept {
       if (!planned_) plan(c);
       return withTarget(A::kPlan, landing_end_);
     case StepEvent::kLanding: {
-      if (replan_.replan_period <= 0.0 || c.swing_contact || c.time - last_check_ < replan_.replan_period ||
+      if (aborted_ || replan_.replan_period <= 0.0 || c.swing_contact || c.time - last_check_ < replan_.replan_period ||
           c.phase_time > landing_end_ - replan_.replan_until || c.velocity_faulted ||
           odometryDisagrees(c, replan_.replan_consistency))
         return {};
@@ -273,7 +320,7 @@ StepDecision DcmStepper::decide(const StepContext& c) noexcept {
     }
     case StepEvent::kTouchdown: {
       StepDecision d;
-      d.step_again = restep(c);
+      d.step_again = !aborted_ && restep(c);
       return d;
     }
   }

@@ -23,9 +23,11 @@
 //           and lands early as the phase-space stepper's (ReplanOptions::early_landing_travel,
 //           plan_at_liftoff);
 //   which:  the feet alternate; the foot that has just landed steps again when the lateral DCM lies
-//           outside it (FootChoiceOptions::restep_margin); in the lift transition the other foot
-//           lifts instead where the DCM lies outward of the stance foot (abort_margin) and the
-//           solution with the feet swapped has the smaller cost (once per double support).
+//           outside it (FootChoiceOptions::restep_margin). Where the DCM lies outward of the stance
+//           foot (abort_margin): in the lift transition the other foot lifts instead where the
+//           solution with the feet swapped has the smaller cost; in the lifting the foot goes back
+//           down at its lift-off point (abort_landing) where the stance foot's own step then
+//           has the smaller cost than after this foot lands beside it. Once per double support.
 #pragma once
 
 #include <Eigen/Core>
@@ -43,7 +45,7 @@ class DcmStepper final : public StepStrategy {
              const StepPlanningOptions& planner, const DcmOptions& dcm, double foot_radius, const Terrain& terrain);
   StepDecision decide(const StepContext& c) noexcept override;
   const StepPlanRecord& lastPlan() const noexcept override { return record_; }
-  int aborts() const noexcept override { return swaps_; }
+  int aborts() const noexcept override { return aborts_; }
   const char* name() const noexcept override { return "dcm"; }
 
   // ---- the law, each a function of its inputs (public for unit tests on hand-built states)
@@ -69,9 +71,16 @@ class DcmStepper final : public StepStrategy {
   bool restep(const StepContext& c) const noexcept;
   // the other foot should lift instead (in the lift transition)
   bool swapFeet(const StepContext& c) const noexcept;
+  // the lifted foot should go back down at its lift-off point (in the lifting)
+  bool abortStep(const StepContext& c) const noexcept;
 
  private:
   double omegaAt(const StepContext& c, const Eigen::Vector3d& foot) const noexcept;
+  // the context when the next step begins: the CoM flowed about `pivot` for `duration`, then
+  // the coast; `landed` is then the stance foot, `pivot` the foot that swings
+  StepContext after(const StepContext& c, const Eigen::Vector3d& pivot, const Eigen::Vector3d& landed,
+                    double duration) const noexcept;
+  Solution nextStep(const StepContext& n) const noexcept;  // solved with the nominal window
   Solution evaluate(const StepContext& c, const Eigen::Vector3d& stance, int swing_side, double omega, double t,
                     double t_nom) const noexcept;
   void plan(const StepContext& c) noexcept;   // target_, landing_end_, record_ from the state now
@@ -88,13 +97,15 @@ class DcmStepper final : public StepStrategy {
   FootholdFilter foothold_;
   double gravity_ = 9.81;
   // this step
-  bool planned_ = false, leading_ = false, swapped_ = false;
+  bool planned_ = false, leading_ = false;
+  bool aborted_ = false;     // this landing puts an aborted step down (no re-plan, no re-step)
+  bool abort_used_ = false;  // at most one swap or abort between two double supports
   double early_ = 0.0;       // s of the lifting the landing took over (a wide step)
   Eigen::Vector3d target_ = Eigen::Vector3d::Zero();
   double landing_end_ = 0.0;
   double last_check_ = 0.0;
   StepPlanRecord record_;
-  int swaps_ = 0;
+  int aborts_ = 0;
 };
 
 }  // namespace wbosc
