@@ -57,6 +57,7 @@ add_library(wbosc SHARED
   cpp/src/locomotion/walking_behavior.cpp
   cpp/src/locomotion/phase_space_stepper.cpp
   cpp/src/locomotion/dcm_stepper.cpp
+  cpp/src/locomotion/planned_stepper.cpp
   cpp/src/locomotion/swing_trajectory.cpp
   cpp/src/locomotion/foothold_filter.cpp
   cpp/src/terrain/height_map.cpp

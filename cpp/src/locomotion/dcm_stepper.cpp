@@ -13,20 +13,9 @@ namespace wbosc {
 
 DcmStepper::DcmStepper(const WalkingTiming& timing, const ReplanOptions& replanning, const FootChoiceOptions& foot_choice,
                        const StepPlanningOptions& planner, const DcmOptions& dcm, double foot_radius, const Terrain& terrain)
-    : timing_(timing),
-      replan_(replanning),
-      choice_(foot_choice),
+    : PlannedStepper(timing, replanning, foot_choice, terrain, foot_radius, planner.pivot_at_footstep),
       planning_(planner),
-      dcm_(dcm),
-      foothold_(terrain, foot_radius, planner.pivot_at_footstep) {}
-
-StepDecision DcmStepper::withTarget(StepDecision::Action a, double landing_end) const noexcept {
-  StepDecision d;
-  d.action = a;
-  d.target = target_;
-  d.landing_end = landing_end;
-  return d;
-}
+      dcm_(dcm) {}
 
 double DcmStepper::omegaAt(const StepContext& c, const Eigen::Vector3d& foot) const noexcept {
   return pendulumOmega(c, foot, foothold_.footRadius(), gravity_);
@@ -206,125 +195,59 @@ StepContext DcmStepper::after(const StepContext& c, const Eigen::Vector3d& pivot
   return n;
 }
 
-DcmStepper::Solution DcmStepper::nextStep(const StepContext& n) const noexcept {
+DcmStepper::Solution DcmStepper::stepAfter(const StepContext& c, const Eigen::Vector3d& stance, int swing_side,
+                                           double before) const noexcept {
   const WalkingTiming& T = timing_;
-  return solve(n, n.stance_foot, n.swing_left ? 1 : -1, T.lifting + dcm_.min_landing, T.lifting + T.landing,
-               T.lifting + dcm_.max_landing);
+  return solve(c, stance, swing_side, before + T.lifting + dcm_.min_landing, before + T.lifting + T.landing,
+               before + T.lifting + dcm_.max_landing);
+}
+
+bool DcmStepper::outwardOfStance(const StepContext& c) const noexcept {
+  if (choice_.abort_margin < 0.0 || odometryDisagrees(c, choice_.restep_consistency)) return false;
+  double omega;
+  const double side = c.swing_left ? -1.0 : 1.0;  // outward of the stance foot
+  return lateralCaptureOutward(c, c.stance_foot, side, foothold_.footRadius(), gravity_, omega) > choice_.abort_margin;
 }
 
 bool DcmStepper::abortStep(const StepContext& c) const noexcept {
-  if (choice_.abort_margin < 0.0 || odometryDisagrees(c, choice_.restep_consistency)) return false;
-  double omega;
-  const int side = c.swing_left ? 1 : -1;
-  if (lateralCaptureOutward(c, c.stance_foot, -side, foothold_.footRadius(), gravity_, omega) <= choice_.abort_margin)
-    return false;
+  if (!outwardOfStance(c)) return false;
   // both ways on to the stance foot's own step: this foot lands where the law puts it (beside the
   // stance foot, the reach box's inner bound) at its switch, or back at its lift-off point after
   // abort_landing; the stance foot's step then has the smaller cost
-  const WalkingTiming& T = timing_;
-  const double rest = std::max(0.0, T.lifting - c.phase_time);
-  const Solution on = solve(c, c.stance_foot, side, rest + dcm_.min_landing, rest + T.landing, rest + dcm_.max_landing);
+  const int side = c.swing_left ? 1 : -1;
+  const Solution on = stepAfter(c, c.stance_foot, side, std::max(0.0, timing_.lifting - c.phase_time) - timing_.lifting);
   const Eigen::Vector3d landed(on.footstep[0], on.footstep[1], c.lift_start[2]);
-  const double keep = nextStep(after(c, c.stance_foot, landed, on.time_to_switch)).cost;
-  return nextStep(after(c, c.stance_foot, c.lift_start, choice_.abort_landing)).cost < keep;
+  const auto stanceStep = [&](const StepContext& n) { return stepAfter(n, n.stance_foot, -side, 0.0).cost; };
+  return stanceStep(after(c, c.stance_foot, c.lift_start, choice_.abort_landing)) <
+         stanceStep(after(c, c.stance_foot, landed, on.time_to_switch));
 }
 
 bool DcmStepper::swapFeet(const StepContext& c) const noexcept {
-  if (choice_.abort_margin < 0.0 || odometryDisagrees(c, choice_.restep_consistency)) return false;
-  double omega;
-  const int side = c.swing_left ? 1 : -1;
-  if (lateralCaptureOutward(c, c.stance_foot, -side, foothold_.footRadius(), gravity_, omega) <= choice_.abort_margin)
-    return false;
+  if (!outwardOfStance(c)) return false;
   // both ways to the switch: this foot lifts after the rest of the transition, or the other after a
   // whole one; the other foot lifts where its step meets the DCM offset at the smaller cost
   const WalkingTiming& T = timing_;
-  const double rest = std::max(0.0, T.transition - c.phase_time);
-  const auto window = [&](double before, int s, const Eigen::Vector3d& stance) {
-    return solve(c, stance, s, before + T.lifting + dcm_.min_landing, before + T.lifting + T.landing,
-                 before + T.lifting + dcm_.max_landing);
-  };
-  return window(T.transition, -side, c.swing_foot).cost < window(rest, side, c.stance_foot).cost;
+  const int side = c.swing_left ? 1 : -1;
+  return stepAfter(c, c.swing_foot, -side, T.transition).cost <
+         stepAfter(c, c.stance_foot, side, std::max(0.0, T.transition - c.phase_time)).cost;
 }
 
-StepDecision DcmStepper::decide(const StepContext& c) noexcept {
-  using A = StepDecision::Action;
-  const WalkingTiming& T = timing_;
-  switch (c.event) {
-    case StepEvent::kDualSupport:
-      aborted_ = abort_used_ = false;
-      return {};
-    case StepEvent::kLiftTransition:
-      if (!abort_used_ && swapFeet(c)) {
-        ++aborts_;
-        abort_used_ = true;
-        StepDecision d;
-        d.action = A::kSwapFeet;
-        return d;
-      }
-      return {};
-    case StepEvent::kLiftoff:
-      planned_ = leading_ = false;
-      early_ = 0.0;
-      landing_end_ = T.landing;
-      if (replan_.plan_at_liftoff && replan_.early_landing_travel >= 0.0) {
-        plan(c);
-        planned_ = false;  // the plan at plan_fraction still runs
-        if (wideStep(c)) {
-          leading_ = true;
-          return withTarget(A::kLead, landing_end_);
-        }
-        return withTarget(A::kPlan, landing_end_);
-      }
-      return {};
-    case StepEvent::kLifting: {
-      const double t = c.phase_time;
-      if (!abort_used_ && abortStep(c)) {
-        // the foot back down at its lift-off point, soon; the stance foot steps next
-        ++aborts_;
-        aborted_ = abort_used_ = planned_ = true;
-        early_ = 0.0;
-        target_ = foothold_.landingPoint(c.lift_start.head<2>());
-        landing_end_ = choice_.abort_landing;
-        return withTarget(A::kLandNow, landing_end_);
-      }
-      if (!planned_ && t >= replan_.plan_fraction * T.lifting) {
-        plan(c);
-        if (replan_.early_landing_travel >= 0.0 && t < T.lifting && (leading_ || wideStep(c))) {
-          early_ = T.lifting - t;
-          landing_end_ += early_;  // from now, when the landing begins
-          return withTarget(A::kLandNow, landing_end_);
-        }
-        return withTarget(A::kPlan, landing_end_);
-      }
-      return {};
-    }
-    case StepEvent::kLandingStart:
-      if (!planned_) plan(c);
-      return withTarget(A::kPlan, landing_end_);
-    case StepEvent::kLanding: {
-      if (aborted_ || replan_.replan_period <= 0.0 || c.swing_contact || c.time - last_check_ < replan_.replan_period ||
-          c.phase_time > landing_end_ - replan_.replan_until || c.velocity_faulted ||
-          odometryDisagrees(c, replan_.replan_consistency))
-        return {};
-      // solved again from the state now; a new landing segment only where the answer moved
-      const Eigen::Vector3d target = target_;
-      const double landing_end = landing_end_;
-      const StepPlanRecord record = record_;
-      plan(c);
-      if ((target_ - target).head<2>().norm() > dcm_.retarget_step || std::abs(landing_end_ - landing_end) > dcm_.retarget_time)
-        return withTarget(A::kRetarget, landing_end_);
-      target_ = target;
-      landing_end_ = landing_end;
-      record_ = record;
-      return {};
-    }
-    case StepEvent::kTouchdown: {
-      StepDecision d;
-      d.step_again = !aborted_ && restep(c);
-      return d;
-    }
-  }
-  return {};
+bool DcmStepper::replanInLanding(const StepContext& c) noexcept {
+  if (replan_.replan_period <= 0.0 || c.swing_contact || c.time - last_check_ < replan_.replan_period ||
+      c.phase_time > landing_end_ - replan_.replan_until || c.velocity_faulted ||
+      odometryDisagrees(c, replan_.replan_consistency))
+    return false;
+  // solved again from the state now; a new landing segment only where the answer moved
+  const Eigen::Vector3d target = target_;
+  const double landing_end = landing_end_;
+  const StepPlanRecord record = record_;
+  plan(c);
+  if ((target_ - target).head<2>().norm() > dcm_.retarget_step || std::abs(landing_end_ - landing_end) > dcm_.retarget_time)
+    return true;
+  target_ = target;
+  landing_end_ = landing_end;
+  record_ = record;
+  return false;
 }
 
 }  // namespace wbosc

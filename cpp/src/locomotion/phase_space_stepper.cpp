@@ -10,95 +10,20 @@ namespace wbosc {
 PhaseSpaceStepper::PhaseSpaceStepper(const WalkingTiming& timing, const ReplanOptions& replanning,
                                      const FootChoiceOptions& foot_choice, const StepPlanningOptions& planner,
                                      double foot_radius, const Terrain& terrain)
-    : timing_(timing),
-      replan_(replanning),
-      choice_(foot_choice),
+    : PlannedStepper(timing, replanning, foot_choice, terrain, foot_radius, planner.pivot_at_footstep),
       planning_(planner),
-      foothold_(terrain, foot_radius, planner.pivot_at_footstep),
       terrain_(&terrain),
       pip_(terrain.comSurface()),
       planner_(pip_) {}
 
-StepDecision PhaseSpaceStepper::withTarget(StepDecision::Action a, double landing_end) const noexcept {
-  StepDecision d;
-  d.action = a;
-  d.target = target_;
-  d.landing_end = landing_end;
-  return d;
-}
-
-StepDecision PhaseSpaceStepper::decide(const StepContext& c) noexcept {
-  using A = StepDecision::Action;
-  const WalkingTiming& T = timing_;
-  switch (c.event) {
-    case StepEvent::kDualSupport:
-      aborted_ = abort_used_ = false;
-      return {};
-    case StepEvent::kLiftTransition:
-      if (!abort_used_ && abortStep(c)) {
-        // the foot still on the ground could only land beside the stance foot: the other one lifts
-        ++aborts_;
-        abort_used_ = true;
-        StepDecision d;
-        d.action = A::kSwapFeet;
-        return d;
-      }
-      return {};
-    case StepEvent::kLiftoff:
-      planned_ = false;
-      early_ = 0.0;
-      leading_ = false;
-      if (replan_.plan_at_liftoff && replan_.early_landing_travel >= 0.0) {
-        // a push's recovery step is known now: where it is already wide, the foot leads toward it
-        plan(c);
-        planned_ = false;  // the nominal plan at plan_fraction still runs
-        if (wideStep(c)) {
-          leading_ = true;
-          return withTarget(A::kLead, landing_end_);
-        }
-        return withTarget(A::kPlan, landing_end_);
-      }
-      return {};
-    case StepEvent::kLifting: {
-      const double t = c.phase_time;
-      if (!abort_used_ && abortStep(c)) {
-        // put the foot back down at its lift-off point, soon; the stance foot steps next
-        ++aborts_;
-        aborted_ = abort_used_ = true;
-        target_ = foothold_.landingPoint(c.lift_start.head<2>());
-        planned_ = true;
-        early_ = 0.0;
-        return withTarget(A::kLandNow, choice_.abort_landing);
-      }
-      if (!planned_ && t >= replan_.plan_fraction * T.lifting) {
-        plan(c);
-        if (replan_.early_landing_travel >= 0.0 && t < T.lifting && (leading_ || wideStep(c))) {
-          // a wide step: the landing starts now, from the lifting reference's state
-          early_ = T.lifting - t;
-          return withTarget(A::kLandNow, landing_end_ + early_);
-        }
-        return withTarget(A::kPlan, landing_end_);
-      }
-      return {};
-    }
-    case StepEvent::kLandingStart:
-      if (!planned_) plan(c);
-      return withTarget(A::kPlan, landing_end_);
-    case StepEvent::kLanding:
-      if (replan_.replan_velocity_error > 0.0 && !c.swing_contact && !aborted_ && c.time - last_check_ >= replan_.replan_period &&
-          c.phase_time <= T.landing + early_ - replan_.replan_until && disturbed(c)) {
-        // re-plan from this state; the landing continues from the reference's state now
-        plan(c);
-        return withTarget(A::kRetarget, landing_end_);
-      }
-      return {};
-    case StepEvent::kTouchdown: {
-      StepDecision d;
-      d.step_again = !aborted_ && restep(c);
-      return d;
-    }
+bool PhaseSpaceStepper::replanInLanding(const StepContext& c) noexcept {
+  if (replan_.replan_velocity_error > 0.0 && !c.swing_contact && c.time - last_check_ >= replan_.replan_period &&
+      c.phase_time <= timing_.landing + early_ - replan_.replan_until && disturbed(c)) {
+    // re-plan from this state; the landing continues from the reference's state now
+    plan(c);
+    return true;
   }
-  return {};
+  return false;
 }
 
 bool PhaseSpaceStepper::disturbed(const StepContext& c) noexcept {

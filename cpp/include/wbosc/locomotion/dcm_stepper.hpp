@@ -33,19 +33,17 @@
 #include <Eigen/Core>
 
 #include "wbosc/locomotion/foothold_filter.hpp"
-#include "wbosc/locomotion/step_strategy.hpp"
+#include "wbosc/locomotion/planned_stepper.hpp"
 #include "wbosc/locomotion/walking_options.hpp"
 
 namespace wbosc {
 
-class DcmStepper final : public StepStrategy {
+class DcmStepper final : public PlannedStepper {
  public:
   // terrain: the perceived ground; outlives this
   DcmStepper(const WalkingTiming& timing, const ReplanOptions& replanning, const FootChoiceOptions& foot_choice,
              const StepPlanningOptions& planner, const DcmOptions& dcm, double foot_radius, const Terrain& terrain);
-  StepDecision decide(const StepContext& c) noexcept override;
   const StepPlanRecord& lastPlan() const noexcept override { return record_; }
-  int aborts() const noexcept override { return aborts_; }
   const char* name() const noexcept override { return "dcm"; }
 
   // ---- the law, each a function of its inputs (public for unit tests on hand-built states)
@@ -68,7 +66,7 @@ class DcmStepper final : public StepStrategy {
   // of step_x along x and drift_y along y, feet step_width apart (m)
   Eigen::Vector2d nominalOffset(double omega, double step_x, double drift_y, int pivot_side) const noexcept;
   // the lateral DCM lies outside the foot that has just landed (restep_margin)
-  bool restep(const StepContext& c) const noexcept;
+  bool restep(const StepContext& c) const noexcept override;
   // the other foot should lift instead (in the lift transition)
   bool swapFeet(const StepContext& c) const noexcept;
   // the lifted foot should go back down at its lift-off point (in the lifting)
@@ -80,32 +78,22 @@ class DcmStepper final : public StepStrategy {
   // the coast; `landed` is then the stance foot, `pivot` the foot that swings
   StepContext after(const StepContext& c, const Eigen::Vector3d& pivot, const Eigen::Vector3d& landed,
                     double duration) const noexcept;
-  Solution nextStep(const StepContext& n) const noexcept;  // solved with the nominal window
+  // the step solved with the landing's window, its lifting beginning `before` s from now
+  Solution stepAfter(const StepContext& c, const Eigen::Vector3d& stance, int swing_side, double before) const noexcept;
+  // the abort rules apply (abort_margin, restep_consistency) and the DCM lies outward of the stance foot
+  bool outwardOfStance(const StepContext& c) const noexcept;
   Solution evaluate(const StepContext& c, const Eigen::Vector3d& stance, int swing_side, double omega, double t,
                     double t_nom) const noexcept;
-  void plan(const StepContext& c) noexcept;   // target_, landing_end_, record_ from the state now
-  bool wideStep(const StepContext& c) const noexcept {
-    return std::abs(target_[1] - c.lift_start[1]) > replan_.early_landing_travel;
-  }
-  StepDecision withTarget(StepDecision::Action a, double landing_end) const noexcept;
+  void plan(const StepContext& c) noexcept override;  // target_, landing_end_, record_ from the state now
+  bool swapInLiftTransition(const StepContext& c) noexcept override { return swapFeet(c); }
+  bool abortInLifting(const StepContext& c) noexcept override { return abortStep(c); }
+  bool replanInLanding(const StepContext& c) noexcept override;
 
-  WalkingTiming timing_;
-  ReplanOptions replan_;
-  FootChoiceOptions choice_;
   StepPlanningOptions planning_;
   DcmOptions dcm_;
-  FootholdFilter foothold_;
   double gravity_ = 9.81;
-  // this step
-  bool planned_ = false, leading_ = false;
-  bool aborted_ = false;     // this landing puts an aborted step down (no re-plan, no re-step)
-  bool abort_used_ = false;  // at most one swap or abort between two double supports
-  double early_ = 0.0;       // s of the lifting the landing took over (a wide step)
-  Eigen::Vector3d target_ = Eigen::Vector3d::Zero();
-  double landing_end_ = 0.0;
   double last_check_ = 0.0;
   StepPlanRecord record_;
-  int aborts_ = 0;
 };
 
 }  // namespace wbosc

@@ -18,20 +18,18 @@
 #include <Eigen/Core>
 
 #include "wbosc/locomotion/foothold_filter.hpp"
-#include "wbosc/locomotion/step_strategy.hpp"
+#include "wbosc/locomotion/planned_stepper.hpp"
 #include "wbosc/locomotion/walking_options.hpp"
 #include "wbosc/planning/phase_space_planner.hpp"
 
 namespace wbosc {
 
-class PhaseSpaceStepper final : public StepStrategy {
+class PhaseSpaceStepper final : public PlannedStepper {
  public:
   // terrain: the perceived ground (its comSurface() is the pendulum's surface); outlives this
   PhaseSpaceStepper(const WalkingTiming& timing, const ReplanOptions& replanning, const FootChoiceOptions& foot_choice,
                     const StepPlanningOptions& planner, double foot_radius, const Terrain& terrain);
-  StepDecision decide(const StepContext& c) noexcept override;
   const StepPlanRecord& lastPlan() const noexcept override { return record_; }
-  int aborts() const noexcept override { return aborts_; }
   const char* name() const noexcept override { return "phase_space"; }
 
   // ---- the rules, each a function of the context (public for unit tests on hand-built states)
@@ -39,7 +37,7 @@ class PhaseSpaceStepper final : public StepStrategy {
   // above that foot
   double captureOutward(const StepContext& c, const Eigen::Vector3d& foot, double side, double& omega) const noexcept;
   // the capture point is outside the foot that has just landed (restep_margin)
-  bool restep(const StepContext& c) const noexcept;
+  bool restep(const StepContext& c) const noexcept override;
   // the capture point is outward of the stance foot (abort_margin) and aborting the step leaves
   // the stance foot's own step the smaller CoM velocity
   bool abortStep(const StepContext& c) const noexcept;
@@ -47,35 +45,23 @@ class PhaseSpaceStepper final : public StepStrategy {
   static bool odometryDisagrees(const StepContext& c, double bound) noexcept { return wbosc::odometryDisagrees(c, bound); }
 
  private:
-  void plan(const StepContext& c) noexcept;   // target_, landing_end_, record_ from the state now
+  void plan(const StepContext& c) noexcept override;  // target_, landing_end_, record_ from the state now
+  // the abort: in the lift transition the other foot lifts, in the lifting this one goes back down
+  bool swapInLiftTransition(const StepContext& c) noexcept override { return abortStep(c); }
+  bool abortInLifting(const StepContext& c) noexcept override { return abortStep(c); }
+  bool replanInLanding(const StepContext& c) noexcept override;
   bool disturbed(const StepContext& c) noexcept;  // the CoM velocity has left the last plan's prediction
-  bool wideStep(const StepContext& c) const noexcept {
-    return std::abs(target_[1] - c.lift_start[1]) > replan_.early_landing_travel;
-  }
-  StepDecision withTarget(StepDecision::Action a, double landing_end) const noexcept;
 
-  WalkingTiming timing_;
-  ReplanOptions replan_;
-  FootChoiceOptions choice_;
   StepPlanningOptions planning_;
-  FootholdFilter foothold_;
   const Terrain* terrain_;
   PrismaticInvertedPendulum pip_;
   PhaseSpacePlanner planner_;
-  // this step
-  bool planned_ = false, leading_ = false;
-  bool aborted_ = false;     // this landing puts an aborted step down (no re-plan, no re-step)
-  bool abort_used_ = false;  // at most one abort between two double supports
-  double early_ = 0.0;       // s of the lifting the landing took over (a wide step)
-  Eigen::Vector3d target_ = Eigen::Vector3d::Zero();
-  double landing_end_ = 0.0;
   // the last plan: its state, pivot and time (the re-plan's prediction)
   PlanResult plan_;
   PipState plan_state_;
   Eigen::Vector3d plan_pivot_ = Eigen::Vector3d::Zero();
   double last_plan_ = 0.0, last_check_ = 0.0;
   StepPlanRecord record_;
-  int aborts_ = 0;
 };
 
 }  // namespace wbosc
