@@ -177,16 +177,26 @@ StepContext standing(StepEvent e, WalkPhase phase, double t) {
   return c;
 }
 
-void stepperRules(long& allocations) {
-  WalkingTiming timing;
+// config/hume.toml's foot-choice rules, and its re-plan's cut-off and consistency check
+FootChoiceOptions humeFootChoice() {
   FootChoiceOptions choice;
   choice.restep_margin = 0.01;
   choice.restep_consistency = 0.04;
   choice.abort_margin = 0.01;
+  return choice;
+}
+ReplanOptions humeReplan() {
   ReplanOptions replan;
-  replan.replan_velocity_error = 0.1;
   replan.replan_until = 0.0;
   replan.replan_consistency = 0.04;
+  return replan;
+}
+
+void stepperRules(long& allocations) {
+  WalkingTiming timing;
+  const FootChoiceOptions choice = humeFootChoice();
+  ReplanOptions replan = humeReplan();
+  replan.replan_velocity_error = 0.1;
   replan.early_landing_travel = 0.2;
   replan.plan_at_liftoff = true;
   StepPlanningOptions planning;
@@ -312,13 +322,8 @@ void stepperRules(long& allocations) {
 // L along x, feet W apart); on that gait a plan mid-lifting keeps the nominal switch and footstep.
 void dcmRules(long& allocations) {
   WalkingTiming timing;
-  FootChoiceOptions choice;
-  choice.restep_margin = 0.01;
-  choice.restep_consistency = 0.04;
-  choice.abort_margin = 0.01;
-  ReplanOptions replan;
-  replan.replan_until = 0.0;
-  replan.replan_consistency = 0.04;
+  const FootChoiceOptions choice = humeFootChoice();
+  const ReplanOptions replan = humeReplan();
   StepPlanningOptions planning;
   planning.params.dual_time = 0.064;
   planning.params.max_step_x = 0.5;
