@@ -24,9 +24,7 @@ grid = [0.0, 30.0]
 
 [factors.direction]
 key = "push.direction_deg"
-distribution = "uniform"
-low = 0.0
-high = 360.0
+grid = [10.0, 70.0, 130.0, 190.0, 250.0, 310.0]
 
 [factors.push_start]
 key = "push.start"
@@ -77,7 +75,7 @@ def test_paired_runs_discordant_pairs_and_sectors(folders):
     assert c["only_a_succeeded"] == [0] and c["only_b_succeeded"] == [1]
     assert c["mcnemar_p"] == 1.0
     # the sectors partition the runs by direction; the smallest fall is the smallest felling impulse there
-    assert sum(s["success"][0]["n"] for s in c["sectors"]) == 6
+    assert [s["success"][0]["n"] for s in c["sectors"]] == [1] * 6  # one run in each 60° sector
     sector_of_1 = next(s for s in c["sectors"] if s["bin"][0] <= rows[1]["direction"] < s["bin"][1])
     assert sector_of_1["smallest_fall_a"] == 30.0 and sector_of_1["only_b_succeeded"] == 1
     # the command prints the table and writes the JSON; it will not overwrite a file it did not write
