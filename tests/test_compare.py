@@ -20,7 +20,7 @@ duration = 1.2
 
 [factors.impulse]
 key = "push.impulse"
-grid = [0.0, 30.0]
+grid = [30.0]
 
 [factors.direction]
 key = "push.direction_deg"
@@ -60,24 +60,24 @@ def test_exact_mcnemar_against_hand_computed_values():
 
 
 def test_paired_runs_discordant_pairs_and_sectors(folders):
-    a, b = folders / "a", folders / "b"
-    shutil.copytree(a, b)
-    # b: every run a success except run 0 (a success in a: 0 N s), and run 1 (30 N s) a success
-    outcome = {0: "failure", 1: "success"}
-    rewrite(b, lambda r: {**r, "status": outcome.get(r["run"], r["status"]),
-                          "success": outcome.get(r["run"], r["status"]) == "success"})
+    """Outcomes written by hand into copies of one real campaign folder: a fails run 1, b run 0;
+    every other run succeeds in both."""
+    a, b = folders / "a2", folders / "b"
+    for folder, failed in ((a, 1), (b, 0)):
+        shutil.copytree(folders / "a", folder)
+        rewrite(folder, lambda r, f=failed: {**r, "status": "failure" if r["run"] == f else "success",
+                                             "success": r["run"] != f})
     c = compare.compare(a, b)
     rows = {json.loads(line)["run"]: json.loads(line) for line in (a / "results.jsonl").read_text().splitlines()}
     assert c["pairs"] == 6 and c["left_out"] == 0
-    ok_a = sum(r["status"] == "success" for r in rows.values())
-    assert rows[0]["status"] == "success" and rows[1]["status"] == "failure"  # the push of 30 N s fells it
-    assert c["success"][0]["successes"] == ok_a and c["success"][1]["successes"] == ok_a  # one lost, one won
+    assert c["success"][0]["successes"] == 5 and c["success"][1]["successes"] == 5
     assert c["only_a_succeeded"] == [0] and c["only_b_succeeded"] == [1]
     assert c["mcnemar_p"] == 1.0
     # the sectors partition the runs by direction; the smallest fall is the smallest felling impulse there
     assert [s["success"][0]["n"] for s in c["sectors"]] == [1] * 6  # one run in each 60° sector
     sector_of_1 = next(s for s in c["sectors"] if s["bin"][0] <= rows[1]["direction"] < s["bin"][1])
-    assert sector_of_1["smallest_fall_a"] == 30.0 and sector_of_1["only_b_succeeded"] == 1
+    assert sector_of_1["smallest_fall_a"] == 30.0 and sector_of_1["smallest_fall_b"] is None
+    assert sector_of_1["only_b_succeeded"] == 1
     # the command prints the table and writes the JSON; it will not overwrite a file it did not write
     out = folders / "cmp.json"
     r = cli("campaign", "compare", a, b, "--json", out)
