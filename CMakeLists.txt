@@ -37,6 +37,8 @@ message(STATUS "wbosc: using cmeel prefix ${WBOSC_CMEEL_PREFIX}")
 list(PREPEND CMAKE_PREFIX_PATH "${WBOSC_CMEEL_PREFIX}")
 find_package(Eigen3 REQUIRED CONFIG)
 find_package(pinocchio REQUIRED CONFIG)
+# eiquadprog (the eiquadprog wheel, same prefix): the contact-force QP of method 2 (contact_force_qp.cpp)
+find_package(eiquadprog REQUIRED CONFIG)
 
 # Inside a wheel everything installs under <site-packages>/wbosc; a plain CMake install uses the prefix.
 if(SKBUILD)
@@ -51,6 +53,7 @@ add_library(wbosc SHARED
   cpp/src/control/contact_set.cpp
   cpp/src/control/task.cpp
   cpp/src/control/wbosc_controller.cpp
+  cpp/src/control/contact_force_qp.cpp
   cpp/src/estimation/state_estimator.cpp
   cpp/src/behavior/stand_behavior.cpp
   cpp/src/planning/phase_space_planner.cpp
@@ -65,7 +68,8 @@ add_library(wbosc::wbosc ALIAS wbosc)
 target_include_directories(wbosc PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
   $<INSTALL_INTERFACE:${WBOSC_PKG_DIR}/include>)
-target_link_libraries(wbosc PUBLIC Eigen3::Eigen PRIVATE pinocchio::pinocchio_default pinocchio::pinocchio_parsers)
+target_link_libraries(wbosc PUBLIC Eigen3::Eigen PRIVATE pinocchio::pinocchio_default pinocchio::pinocchio_parsers
+                      eiquadprog::eiquadprog)
 # -fno-semantic-interposition: calls between the library's own functions may be inlined (they
 # would otherwise go through the PLT in case another library interposes them; nothing does).
 target_compile_options(wbosc PRIVATE -Wall -Wextra -fno-semantic-interposition)

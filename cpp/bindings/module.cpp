@@ -109,7 +109,8 @@ wbosc::InternalForceMode modeFromString(const std::string& s) {
   if (s == "off") return wbosc::InternalForceMode::kOff;
   if (s == "user") return wbosc::InternalForceMode::kUserReference;
   if (s == "statics") return wbosc::InternalForceMode::kStatics;
-  throw nb::value_error(("unknown internal force mode '" + s + "' (off, user, statics)").c_str());
+  if (s == "qp") return wbosc::InternalForceMode::kQp;
+  throw nb::value_error(("unknown internal force mode '" + s + "' (off, user, statics, qp)").c_str());
 }
 
 const char* modeToString(wbosc::InternalForceMode m) {
@@ -117,6 +118,7 @@ const char* modeToString(wbosc::InternalForceMode m) {
     case wbosc::InternalForceMode::kOff: return "off";
     case wbosc::InternalForceMode::kUserReference: return "user";
     case wbosc::InternalForceMode::kStatics: return "statics";
+    case wbosc::InternalForceMode::kQp: return "qp";
   }
   return "?";
 }
@@ -331,13 +333,23 @@ NB_MODULE(_core, mod) {
       .def("reset_integral", &Task::resetIntegral);
 #undef WBOSC_TASK_VEC
 
+  using wbosc::ContactForceQpOptions;
+  nb::class_<ContactForceQpOptions>(mod, "ContactForceQpOptions", "Method 2's contact-force QP (contact_force_qp.hpp).")
+      .def(nb::init<>())
+      .def_rw("friction_facets", &ContactForceQpOptions::friction_facets)
+      .def_rw("min_normal_force", &ContactForceQpOptions::min_normal_force)
+      .def_rw("max_normal_force", &ContactForceQpOptions::max_normal_force)
+      .def_rw("regularization", &ContactForceQpOptions::regularization)
+      .def_rw("max_iterations", &ContactForceQpOptions::max_iterations);
+
   using wbosc::WboscOptions;
   nb::class_<WboscOptions>(mod, "WboscOptions")
       .def(nb::init<>())
       .def_rw("dt", &WboscOptions::dt)
       .def_rw("task_tolerance", &WboscOptions::task_tolerance)
       .def_rw("torque_limit", &WboscOptions::torque_limit)
-      .def_rw("hold_ticks", &WboscOptions::hold_ticks);
+      .def_rw("hold_ticks", &WboscOptions::hold_ticks)
+      .def_rw("contact_qp", &WboscOptions::contact_qp);
 
   using wbosc::WboscController;
   nb::class_<WboscController>(mod, "WboscController", "Prioritized contact-consistent WBOSC with internal forces.")
@@ -404,6 +416,18 @@ NB_MODULE(_core, mod) {
                      return out;
                    })
       .def_prop_ro("last_status", &WboscController::lastStatus)
+      .def_prop_ro("contact_qp_status",
+                   [](const WboscController& c) { return std::string(wbosc::toString(c.contactForceQpStatus())); },
+                   "qp mode: the last solve's status (optimal, infeasible, max_iterations, failed, non_finite, not_run)")
+      .def_prop_ro("internal_force_fallback", &WboscController::internalForceFallback,
+                   "qp mode: True if the last tick used method 1's reference (the QP failed)")
+      .def_prop_ro("contact_qp_reaction_forces",
+                   [](const WboscController& c) {
+                     if (c.numInternalForces() == 0) throw nb::value_error("no internal forces: fewer than two contacts");
+                     return Eigen::VectorXd(c.contactForceQp().reactionForces());
+                   }, "qp mode: F_r,ref of the last optimal solve (3k, robot on environment, N)")
+      .def_prop_ro("contact_qp_iterations",
+                   [](const WboscController& c) { return c.numInternalForces() ? c.contactForceQp().iterations() : 0; })
       .def("transition_force", [](const WboscController& c, int contact) {
         if (contact < 0 || contact >= c.contacts().numContacts()) throw nb::index_error("contact index out of range");
         return Eigen::Vector3d(c.transitionForce(contact));

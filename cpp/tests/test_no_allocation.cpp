@@ -51,7 +51,8 @@ int main() {
   CHECK(allocations == 0);
 
   // ---- the WBOSC tick: dual support with internal forces (user reference with feedback, and
-  // the statics method), single support with the paper's task set, and the error path.
+  // the statics method, and the contact-force QP of method 2 with its fallback), single support
+  // with the paper's task set, and the error path.
   using wbosc::TaskSpec;
   using wbosc::TaskType;
   std::vector<TaskSpec> dual_tasks = {{"com", TaskType::kCom, "", {2}, 0},
@@ -65,6 +66,15 @@ int main() {
   wbosc::WboscController dual(model, {{"lfoot"}, {"rfoot"}}, dual_tasks, wopt);
   wbosc::WboscController statics(model, {{"lfoot"}, {"rfoot"}}, dual_tasks, wopt);
   wbosc::WboscController single(model, {{"lfoot"}}, single_tasks, wopt);
+  wbosc::WboscController qp(model, {{"lfoot"}, {"rfoot"}}, dual_tasks, wopt);
+  wbosc::WboscOptions infeasible_opt = wopt;
+  infeasible_opt.contact_qp.min_normal_force = 5000.0;  // above the robot's weight: always the fallback
+  infeasible_opt.contact_qp.max_normal_force = 6000.0;
+  wbosc::WboscController qp_fallback(model, {{"lfoot"}, {"rfoot"}}, dual_tasks, infeasible_opt);
+  qp.internal_force_mode = wbosc::InternalForceMode::kQp;
+  qp.internal_force_feedback = true;
+  qp.internal_force_gain = 1.0;
+  qp_fallback.internal_force_mode = wbosc::InternalForceMode::kQp;
   dual.internal_force_reference[0] = 50.0;
   dual.internal_force_feedback = true;
   dual.internal_force_gain = 2.0;
@@ -75,8 +85,11 @@ int main() {
   CHECK(dual.compute(model) == wbosc::Status::kOk);  // first ticks outside the counted scope
   CHECK(statics.compute(model) == wbosc::Status::kOk);
   CHECK(single.compute(model) == wbosc::Status::kOk);
+  CHECK(qp.compute(model) == wbosc::Status::kOk);
+  CHECK(qp_fallback.compute(model) == wbosc::Status::kOk);
   long tick_allocations = -1;
-  long per_controller[3] = {0, 0, 0};
+  long per_controller[5] = {0, 0, 0, 0, 0};
+  int qp_optimal = 0, qp_fallbacks = 0;
   int ok_ticks = 0;
   {
     alloc_counter::Scope scope;
@@ -96,14 +109,27 @@ int main() {
       before = alloc_counter::count();
       ok_ticks += single.compute(model) == wbosc::Status::kOk;
       per_controller[2] += alloc_counter::count() - before;
+      qp.measured_joint_torque = qp.torque();
+      before = alloc_counter::count();
+      ok_ticks += qp.compute(model) == wbosc::Status::kOk;
+      per_controller[3] += alloc_counter::count() - before;
+      qp_optimal += qp.contactForceQpStatus() == wbosc::ContactForceQp::Status::kOptimal;
+      before = alloc_counter::count();
+      ok_ticks += qp_fallback.compute(model) == wbosc::Status::kOk;
+      per_controller[4] += alloc_counter::count() - before;
+      qp_fallbacks += qp_fallback.internalForceFallback();
     }
     single.task(0).desired_position[0] = std::nan("");
     (void)single.compute(model);  // error path: safe command, no allocation
     tick_allocations = scope.allocations();
   }
-  std::printf("allocations in 301 controller ticks: %ld (ok ticks %d; dual %ld, statics %ld, single %ld)\n",
-              tick_allocations, ok_ticks, per_controller[0], per_controller[1], per_controller[2]);
-  CHECK(ok_ticks == 300);
+  std::printf("allocations in 501 controller ticks: %ld (ok ticks %d; dual %ld, statics %ld, single %ld, qp %ld, qp fallback %ld;"
+              " qp optimal %d, fallbacks %d)\n",
+              tick_allocations, ok_ticks, per_controller[0], per_controller[1], per_controller[2], per_controller[3],
+              per_controller[4], qp_optimal, qp_fallbacks);
+  CHECK(ok_ticks == 500);
+  CHECK(qp_optimal > 0);  // both branches of the QP mode ran in the counted scope
+  CHECK(qp_fallbacks == 100);
   CHECK(tick_allocations == 0);
   CHECK(single.torque().allFinite());
 

@@ -83,6 +83,28 @@ def bench_ticks(samples: int) -> list[dict]:
             ctl.compute(model)
 
         records.append(_record(f"wbosc.tick.{name}.python", _python_samples(tick, samples), "python"))
+    records += bench_internal_force_methods(model, q, v, samples)
+    return records
+
+
+def bench_internal_force_methods(model, q, v, samples: int) -> list[dict]:
+    """The dual-support controller with each internal-force method: the fixed reference, method 1
+    (statics search) and method 2 (the contact-force QP, eiquadprog), same state; the QP record
+    carries the solver's active-set iterations and status at that state."""
+    from .hume_control import dual_support_controller
+
+    records = []
+    for method in ("user", "statics", "qp"):
+        model.update(q, v)
+        ctl = dual_support_controller(model)
+        ctl.internal_force_mode = method
+        res = _core.bench_tick(model, ctl, q, v, samples)
+        rec = _record(f"wbosc.controller.dual.internal_force_{method}", res["controller"], "c++")
+        if method == "qp":
+            ctl.compute(model)
+            rec.update(qp_solver="eiquadprog-fast", qp_iterations=ctl.contact_qp_iterations,
+                       qp_status=ctl.contact_qp_status)
+        records.append(rec)
     return records
 
 

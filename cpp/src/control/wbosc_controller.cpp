@@ -62,6 +62,7 @@ WboscController::WboscController(const RobotModel& model, std::vector<ContactSpe
   margin_ = Eigen::VectorXd::Zero(k);
   measured_joint_torque = Eigen::VectorXd::Zero(na_);
   if (n_int_ == 0) internal_force_mode = InternalForceMode::kOff;
+  else qp_ = std::make_unique<ContactForceQp>(k, options_.contact_qp);
 }
 
 int WboscController::taskIndex(const std::string& name) const {
@@ -90,8 +91,9 @@ Status WboscController::fail(Status s) noexcept {
 
 Status WboscController::compute(const RobotModel& model) noexcept {
   for (auto& t : tasks_) t.saveIntegral();
-  // statics mode writes the reference (an output there): a non-finite one is not the user's input
-  if (internal_force_mode == InternalForceMode::kStatics && !internal_force_reference.allFinite())
+  // statics and QP modes write the reference (an output there): a non-finite one is not the user's input
+  if ((internal_force_mode == InternalForceMode::kStatics || internal_force_mode == InternalForceMode::kQp) &&
+      !internal_force_reference.allFinite())
     internal_force_reference.setZero();
   internal_force_reference_saved_ = internal_force_reference;
   if (!model.updated()) return fail(Status::kNotUpdated);
@@ -207,7 +209,8 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
   contacts_.reactionForces(model, measured_joint_torque, f_candidate_);
   f_int_measured_.noalias() = W * f_candidate_;
   if (internal_force_mode == InternalForceMode::kOff) return;
-  if (internal_force_mode == InternalForceMode::kStatics) {
+  fallback_ = false;
+  if (internal_force_mode == InternalForceMode::kStatics || internal_force_mode == InternalForceMode::kQp) {
     // reaction forces of the task torques alone, without their internal component
     contacts_.reactionForces(model, tau_task_, f_candidate_);
     Mtmp_.noalias() = W * W.transpose();
@@ -216,49 +219,19 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
     f_perp_ = f_candidate_;
     vtmp_int2_.noalias() = W * f_candidate_;
     f_perp_.noalias() -= W_pinvT_ * vtmp_int2_;
-    chooseInternalForceByStatics();
+    if (internal_force_mode == InternalForceMode::kQp &&
+        qp_->solve(contacts_.specs(), f_perp_, W_pinvT_) == ContactForceQp::Status::kOptimal) {
+      internal_force_reference.noalias() = W * qp_->reactionForces();  // eq. 11: F_int,ref = W_int F_r,ref
+    } else {
+      fallback_ = internal_force_mode == InternalForceMode::kQp;  // method 1 at this state
+      staticsInternalForces(contacts_.specs(), f_perp_, W_pinvT_, internal_force_reference);
+    }
   }
   // τ_int = J*_{i|l}ᵀ (F_ref − F_int,{t} + μ* + p* + K_F (F_ref − F_act))
   Eigen::VectorXd& rhs = vtmp_int_;  // holds F_int,{t}
   rhs = internal_force_reference - rhs + internal_bias_;
   if (internal_force_feedback) rhs.noalias() += internal_force_gain * (internal_force_reference - f_int_measured_);
   tau_int_.noalias() = JintT_ * rhs;
-}
-
-// Method 1 of Sec. IV-B: statics. Among the internal forces, pick the one whose contact forces sit
-// deepest inside their friction cones: maximise min_c (μ_c f_n,c − |f_t,c|), a concave function of
-// F_int, by golden-section search per coordinate (bounded work: 4 sweeps of 48 evaluations).
-void WboscController::chooseInternalForceByStatics() noexcept {
-  const int k = contacts_.numContacts();
-  double weight = 0.0;
-  for (int c = 0; c < k; ++c) weight += f_perp_.segment<3>(3 * c).norm();
-  const double bound = 4.0 * std::max(weight, 1.0);
-  auto score = [&](const Eigen::VectorXd& fint) {
-    double worst = std::numeric_limits<double>::infinity();
-    for (int c = 0; c < k; ++c) {
-      const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
-      Eigen::Vector3d f = -f_perp_.segment<3>(3 * c);
-      f.noalias() -= W_pinvT_.middleRows<3>(3 * c) * fint;
-      const double fn = spec.normal.dot(f);
-      worst = std::min(worst, spec.friction * fn - (f - fn * spec.normal).norm());
-    }
-    return worst;
-  };
-  Eigen::VectorXd& x = internal_force_reference;
-  const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
-  for (int sweep = 0; sweep < (n_int_ == 1 ? 1 : 4); ++sweep) {
-    for (int i = 0; i < n_int_; ++i) {
-      double lo = -bound, hi = bound;
-      double a = hi - golden * (hi - lo), b = lo + golden * (hi - lo);
-      x[i] = a; double fa = score(x);
-      x[i] = b; double fb = score(x);
-      for (int it = 0; it < 48; ++it) {
-        if (fa < fb) { lo = a; a = b; fa = fb; b = lo + golden * (hi - lo); x[i] = b; fb = score(x); }
-        else { hi = b; b = a; fb = fa; a = hi - golden * (hi - lo); x[i] = a; fa = score(x); }
-      }
-      x[i] = 0.5 * (lo + hi);
-    }
-  }
 }
 
 WboscController::TaskQuantities WboscController::taskQuantities(const RobotModel& model, int i) const {

@@ -19,13 +19,20 @@ from ..sim.progress import run_with_progress
 from .base import Experiment, Outcome, RunConfig
 
 _CFG = config_mod.load("experiments")["stand"]
+# where the internal-force reference comes from (StandOptions.internal_force_method): the fixed
+# `internal_force` (N), method 1 (statics) or method 2 (the contact-force QP, docs/equations.md)
+INTERNAL_FORCE_METHODS = ("reference", "statics", "qp")
+
+
+def check_internal_force_method(method) -> None:
+    if method not in INTERNAL_FORCE_METHODS:
+        raise InputError(f"--param internal_force_method must be one of {', '.join(INTERNAL_FORCE_METHODS)}, got {method!r}")
 DEFAULTS = {
     **_CFG,
     "state": "estimator",          # estimator | truth (comparison only: the controller sees the true state)
     "terrain": None,               # world override (wedge experiment)
     "feet": None,                  # explicit foot-point targets [[x,y,z],[x,y,z]] (left, right)
     "normals": [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]],
-    "internal_force_statics": False,
     "ellipse": None,               # {"ax", "az", "period", "start"}: CoM on an ellipse (Fig. 8b)
 }
 
@@ -48,7 +55,7 @@ def make_robot(info, params, release_time):
     opt.use_truth_state = params["state"] == "truth"
     opt.left_normal, opt.right_normal = (np.asarray(n, dtype=float) for n in params["normals"])
     opt.friction = params["friction"]
-    opt.internal_force_statics = params["internal_force_statics"]
+    opt.internal_force_method = params["internal_force_method"]
     if params.get("ellipse"):
         e = params["ellipse"]
         opt.ellipse_ax, opt.ellipse_az, opt.ellipse_period, opt.ellipse_start = e["ax"], e["az"], e["period"], e["start"]
@@ -82,6 +89,7 @@ def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dic
     q0 = start_pose(info, p)
     if p["state"] not in ("estimator", "truth"):
         raise InputError(f"--state must be 'estimator' or 'truth', got {p['state']!r}")
+    check_internal_force_method(p["internal_force_method"])
     sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=p["support_time"],
                                     truth_to_robot=p["state"] == "truth")
     robot = make_robot(info, p, release_time=p["release_time"])
@@ -202,6 +210,7 @@ def _check(cfg: RunConfig) -> None:
 
     if cfg.world.get("terrain") or cfg.params:
         p = config_mod.merge(PARAMETERS, cfg.params) if cfg.params else PARAMETERS
+        check_internal_force_method(p["internal_force_method"])
         terrain_mod.check_level_start(EXPERIMENT.effective_terrain(cfg), start_feet(p), "stand", cfg.seed)
 
 

@@ -70,6 +70,7 @@ def params_for(variant: str, info) -> tuple[dict, list]:
         "normals": normals,
         "friction": 0.8,
         "internal_force": PAPER_INTERNAL_FORCE,
+        "internal_force_method": stand.DEFAULTS["internal_force_method"],
         "internal_force_feedback": v["feedback"],
         "internal_force_gain": FEEDBACK_GAIN if v["feedback"] else 0.0,
         "kp": v.get("kp", [100.0, 270.0, 200.0, 210.0]),
@@ -137,9 +138,11 @@ def simulate(variant: str = "hold", seed: int = 0, duration: float | None = None
 
 
 def parameters(variant: str | None = None) -> dict:
-    """What a run may override (--param KEY=VALUE): the internal force and its feedback, the task gains."""
+    """What a run may override (--param KEY=VALUE): the internal force, its method (reference, statics, qp)
+    and its feedback, the task gains."""
     p, _ = params_for(variant or "hold", hume())
-    return {k: p[k] for k in ("internal_force", "internal_force_feedback", "internal_force_gain", "friction", "kp", "kd")}
+    return {k: p[k] for k in ("internal_force", "internal_force_method", "internal_force_feedback", "internal_force_gain",
+                              "friction", "kp", "kd")}
 
 
 def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
@@ -178,6 +181,8 @@ def _check(cfg: RunConfig) -> None:
             raise InputError(f"the wedge experiment places the feet on its own panels: terrain.{key} must stay "
                              f"{own.get(key, 0.0)!r} for --variant {cfg.variant} (got {given[key]!r}; the 20 degree "
                              "panels are --variant ff20 or fb20)")
+    if cfg.params and "internal_force_method" in cfg.params:
+        stand.check_internal_force_method(cfg.params["internal_force_method"])
 
 
 EXPERIMENT = Experiment(

@@ -38,7 +38,9 @@ struct StandOptions {
   double internal_force = 0.0;        // F_int,ref (N), positive pushes the feet apart
   double internal_force_gain = 0.0;   // K_F
   bool internal_force_feedback = false;
-  bool internal_force_statics = false;  // method 1 instead of the reference above
+  // where F_int,ref comes from: "reference" (internal_force above), "statics" (method 1),
+  // "qp" (method 2, the contact-force QP; method 1 where it fails); unknown: invalid_argument
+  std::string internal_force_method = "reference";
   Eigen::VectorXd torque_limit;
   double release_time = 0.0;          // before this the controller only estimates (robot supported)
   double estimator_lambda = 1.0;      // Appendix C regularisation weight (m²)

@@ -29,15 +29,23 @@
 //                        a negative integral limit), or references so large that the torque
 //                        overflows (not finite before the limits are applied)
 //   kFactorizationFailed a pseudo-inverse of the contact or task inertias failed
-// A failed tick leaves no trace: the task integrals and (statics mode) the internal force
+// A failed tick leaves no trace: the task integrals and (statics and QP modes) the internal force
 // reference are restored to their values before it.
+//
+// Internal-force reference (InternalForceMode): kUserReference takes internal_force_reference as
+// given; kStatics writes it by the paper's method 1 (staticsInternalForces, contact_force_qp.hpp);
+// kQp by method 2, the contact-force QP (ContactForceQp): F_int,ref = W_int F_r,ref (eq. 11), and
+// where the QP fails (infeasible, iteration limit, non-finite) method 1's reference at the same
+// state, with internalForceFallback() true and contactForceQpStatus() saying why.
 #pragma once
 
 #include <Eigen/Core>
 
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "wbosc/control/contact_force_qp.hpp"
 #include "wbosc/control/contact_set.hpp"
 #include "wbosc/control/pseudo_inverse.hpp"
 #include "wbosc/control/task.hpp"
@@ -51,9 +59,11 @@ struct WboscOptions {
   double task_tolerance = 1e-9;      // pseudo-inverse threshold of the level inertias (relative)
   Eigen::VectorXd torque_limit;      // per actuated joint (N·m); empty = none
   int hold_ticks = 3;                // safe command: hold the last good torque this many ticks
+  ContactForceQpOptions contact_qp;  // method 2 (InternalForceMode::kQp): pyramids and normal-force bounds
 };
 
-enum class InternalForceMode { kOff, kUserReference, kStatics };
+// kStatics: method 1 (Sec. IV-B); kQp: method 2 (the contact-force QP, eq. 11), method 1 as fallback
+enum class InternalForceMode { kOff, kUserReference, kStatics, kQp };
 
 struct LevelReport {
   int dim = 0;   // rows in the level
@@ -79,7 +89,7 @@ class WboscController {
 
   // ---- internal forces (size numInternalForces())
   InternalForceMode internal_force_mode = InternalForceMode::kUserReference;
-  Eigen::VectorXd internal_force_reference;  // F_int,ref (user mode; statics mode writes it)
+  Eigen::VectorXd internal_force_reference;  // F_int,ref (user mode; statics and QP modes write it)
   double internal_force_gain = 0.0;          // K_F (dimensionless); 0 = feedforward only
   bool internal_force_feedback = false;
   Eigen::VectorXd measured_joint_torque;     // τ_sensor (spring torques), for the feedback
@@ -103,6 +113,11 @@ class WboscController {
   unsigned saturatedJoints() const { return saturated_; }                     // bit j: joint j at its limit
   const std::vector<LevelReport>& levels() const { return level_reports_; }
   Status lastStatus() const { return last_status_; }
+  // QP mode: the contact-force QP of the last tick (its F_r,ref, iterations, status) and whether
+  // the tick fell back to method 1. Needs numInternalForces() > 0.
+  const ContactForceQp& contactForceQp() const { return *qp_; }
+  ContactForceQp::Status contactForceQpStatus() const { return qp_ ? qp_->status() : ContactForceQp::Status::kNotRun; }
+  bool internalForceFallback() const { return fallback_; }
 
   // Reaction forces of the transitioning contact from this controller's last torque (eq. 2):
   // f_dual→single = S_dual→single F_r, the 3 rows of contact `contact` (force on the environment,
@@ -126,7 +141,6 @@ class WboscController {
   };
   Status fail(Status s) noexcept;
   void computeInternalForces(const RobotModel& model) noexcept;
-  void chooseInternalForceByStatics() noexcept;
 
   ContactSet contacts_;
   std::vector<Task> tasks_;
@@ -140,6 +154,8 @@ class WboscController {
   Eigen::MatrixXd W_pinvT_;  // Wᵀ (W Wᵀ)⁺: internal forces -> reaction forces
   Eigen::VectorXd internal_force_reference_saved_;  // restored by fail()
   SymmetricPseudoInverse xtx_pinv_, wwt_pinv_;
+  std::unique_ptr<ContactForceQp> qp_;  // method 2 (k ≥ 2 contacts)
+  bool fallback_ = false;
   unsigned violations_ = 0, saturated_ = 0;
   int bad_ticks_ = 0;
   bool have_good_ = false;
