@@ -41,6 +41,10 @@ def test_bench_json(tmp_path):
     assert set(loops) == {"loop.stand", "loop.physics_only"}
     assert all(rec["real_time_factor"] > 0 for rec in loops.values())
     assert {"wbosc.tick.dual", "wbosc.tick.single", "dynamics.floor.dual"} <= names
+    # the internal-force methods side by side; method 2's QP solves at its state (no fallback timed)
+    assert {f"wbosc.controller.dual.internal_force_{m}" for m in ("user", "statics", "qp")} <= names
+    qp = next(rec for rec in records if rec["name"] == "wbosc.controller.dual.internal_force_qp")
+    assert qp["qp_status"] == "optimal" and qp["qp_iterations"] >= 0
     # the scaling record: the DoF, contact and level sweeps, each against its own model's floor
     scaling = [rec for rec in records if rec["name"].startswith("scaling.") and rec["name"] != "scaling.fit"]
     assert sorted(r["nv"] for r in scaling if r["sweep"] == "dof") == [12, 15, 18, 22, 26, 30]

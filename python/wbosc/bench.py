@@ -89,14 +89,18 @@ def bench_ticks(samples: int) -> list[dict]:
 
 def bench_internal_force_methods(model, q, v, samples: int) -> list[dict]:
     """The dual-support controller with each internal-force method: the fixed reference, method 1
-    (statics search) and method 2 (the contact-force QP, eiquadprog), same state; the QP record
-    carries the solver's active-set iterations and status at that state."""
+    (statics search) and method 2 (the contact-force QP, eiquadprog), same state, with the CoM
+    reference at the CoM (the bench's default references ask for a downward pull of ~3000 N per
+    foot, which no friction cone holds: the QP would only time its infeasible exit and the fallback).
+    The QP record carries the solver's active-set iterations and status at that state."""
     from .hume_control import dual_support_controller
 
     records = []
     for method in ("user", "statics", "qp"):
         model.update(q, v)
         ctl = dual_support_controller(model)
+        ctl.compute(model)
+        ctl.task("com").desired_position = ctl.task("com").position
         ctl.internal_force_mode = method
         res = _core.bench_tick(model, ctl, q, v, samples)
         rec = _record(f"wbosc.controller.dual.internal_force_{method}", res["controller"], "c++")
