@@ -83,6 +83,32 @@ def bench_ticks(samples: int) -> list[dict]:
             ctl.compute(model)
 
         records.append(_record(f"wbosc.tick.{name}.python", _python_samples(tick, samples), "python"))
+    records += bench_internal_force_methods(model, q, v, samples)
+    return records
+
+
+def bench_internal_force_methods(model, q, v, samples: int) -> list[dict]:
+    """The dual-support controller with each internal-force method: the fixed reference, method 1
+    (statics search) and method 2 (the contact-force QP, eiquadprog), same state, with the CoM
+    reference at the CoM (the bench's default references ask for a downward pull of ~3000 N per
+    foot, which no friction cone holds: the QP would only time its infeasible exit and the fallback).
+    The QP record carries the solver's active-set iterations and status at that state."""
+    from .hume_control import dual_support_controller
+
+    records = []
+    for method in ("user", "statics", "qp"):
+        model.update(q, v)
+        ctl = dual_support_controller(model)
+        ctl.compute(model)
+        ctl.task("com").desired_position = ctl.task("com").position
+        ctl.internal_force_mode = method
+        res = _core.bench_tick(model, ctl, q, v, samples)
+        rec = _record(f"wbosc.controller.dual.internal_force_{method}", res["controller"], "c++")
+        if method == "qp":
+            ctl.compute(model)
+            rec.update(qp_solver="eiquadprog-fast", qp_iterations=ctl.contact_qp_iterations,
+                       qp_status=ctl.contact_qp_status)
+        records.append(rec)
     return records
 
 
