@@ -181,6 +181,13 @@ void bindSim(nb::module_& mod) {
       .def_ro("rotor_friction", &s::SeaParameters::rotor_friction)
       .def_ro("spring_damping", &s::SeaParameters::spring_damping)
       .def_ro("torque_limit", &s::SeaParameters::torque_limit);
+  nb::class_<s::DirectDriveParameters>(mod, "DirectDriveParameters",
+                                       "A direct drive's current loop: torque limit (N m at the joint) and first-order lag (s).")
+      .def("__init__",
+           [](s::DirectDriveParameters* p, double lim, double tc) { new (p) s::DirectDriveParameters{lim, tc}; },
+           "torque_limit"_a, "time_constant"_a = 0.0)
+      .def_rw("torque_limit", &s::DirectDriveParameters::torque_limit)
+      .def_rw("time_constant", &s::DirectDriveParameters::time_constant);
   nb::class_<s::SeriesElasticActuator>(mod, "SeriesElasticActuator",
                                        "One SEA's mechanics (rotor behind the spring); see series_elastic_actuator.hpp.")
       .def(nb::init<const s::SeaParameters&>(), "parameters"_a)
@@ -217,8 +224,9 @@ void bindSim(nb::module_& mod) {
   nb::class_<s::SimConfig> cfg(mod, "SimConfig");
   cfg.def(nb::init<>());
 #define F(name) cfg.def_rw(#name, &s::SimConfig::name);
-  F(joints) F(leds) F(feet) F(foot_geoms) F(seas) F(torso) F(servo_period) F(link_delay) F(torque_rate) F(stance_gains)
-  F(swing_gains) F(sensors) F(faults) F(pushes) F(support_time) F(log_rate) F(seed) F(ideal_torque) F(truth_to_robot)
+  F(joints) F(leds) F(feet) F(foot_geoms) F(seas) F(direct_drives) F(torso) F(servo_period) F(link_delay) F(torque_rate)
+  F(stance_gains) F(swing_gains) F(sensors) F(faults) F(pushes) F(support_time) F(support_stiffness) F(support_damping)
+  F(support_rot_stiffness) F(support_rot_damping) F(fall_height) F(log_rate) F(seed) F(ideal_torque) F(truth_to_robot)
 #undef F
 
   using wbosc::StateEstimator;
@@ -324,7 +332,7 @@ void bindSim(nb::module_& mod) {
   fmo.def(nb::init<>());
 #define F(name) fmo.def_rw(#name, &FaultMonitorOptions::name);
   F(enabled) F(mocap_stale_time) F(mocap_timeout) F(gyro_range) F(gyro_jump) F(gyro_reject_max) F(contact_time)
-  F(contact_height) F(touch_height) F(encoder_slip) F(encoder_velocity_filter) F(spring_stiffness) F(stiffness_margin) F(torque_error)
+  F(contact_height) F(touch_height) F(encoder_slip) F(encoder_velocity_filter) F(series_elastic) F(spring_stiffness) F(stiffness_margin) F(torque_error)
   F(torque_error_time) F(safe_damping) F(tilt_limit)
 #undef F
 
@@ -476,7 +484,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<WalkingOptions> wo(mod, "WalkingOptions");
   wo.def(nb::init<>());
 #define F(name) wo.def_rw(#name, &WalkingOptions::name);
-  F(urdf) F(step_strategy) F(armature) F(timing) F(replanning) F(foot_choice) F(dcm) F(swing) F(planner) F(estimator) F(terrain) F(terrain_options) F(dual_gains)
+  F(urdf) F(left_foot) F(right_foot) F(step_strategy) F(armature) F(timing) F(replanning) F(foot_choice) F(dcm) F(swing) F(planner) F(estimator) F(terrain) F(terrain_options) F(dual_gains)
   F(single_gains) F(torque_limit_stance) F(dt) F(foot_radius) F(first_swing_left) F(faults)
 #undef F
   nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")
@@ -540,6 +548,7 @@ void bindSim(nb::module_& mod) {
       .def_prop_ro("qpos", &s::Simulation::qpos)
       .def_prop_ro("qvel", &s::Simulation::qvel)
       .def_prop_ro("rotor_angles", &s::Simulation::rotorAngles)
+      .def_prop_ro("direct_drive", &s::Simulation::directDrive)
       .def_prop_ro("fell", &s::Simulation::fell)
       .def_prop_ro("diverged", &s::Simulation::diverged)
       .def_prop_ro("diverged_time",

@@ -94,9 +94,32 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   if (nj_ == 0 || nj_ > kMaxJoints) fail("world: between 1 and 16 joints are supported");
   if (static_cast<int>(cfg_.leds.size()) > kMaxLeds) fail("world: at most 12 motion-capture LEDs are supported");
   if (static_cast<int>(cfg_.feet.size()) > kMaxContacts) fail("world: at most 4 feet are supported");
-  if (cfg_.stance_gains.size() != static_cast<std::size_t>(nj_) || cfg_.swing_gains.size() != static_cast<std::size_t>(nj_))
-    fail("world: torque controller gains must be given for every joint");
-  if (cfg_.seas.size() != static_cast<std::size_t>(nj_)) fail("world: SEA parameters must be given for every joint");
+  const std::size_t nju = static_cast<std::size_t>(nj_);
+  if (!cfg_.direct_drives.empty() && !cfg_.seas.empty())
+    fail("world: give the actuators either as SEA parameters (seas) or as direct drives (direct_drives), not both");
+  const bool direct = !cfg_.direct_drives.empty();
+  if (direct) {
+    if (cfg_.direct_drives.size() != nju)
+      fail("world: direct-drive parameters (direct_drives) must be given for every joint: " + std::to_string(nj_) +
+           " joints, " + std::to_string(cfg_.direct_drives.size()) + " drives");
+    for (std::size_t j = 0; j < nju; ++j) {
+      const DirectDriveParameters& p = cfg_.direct_drives[j];
+      if (!(p.torque_limit > 0.0) || !std::isfinite(p.torque_limit))
+        fail("direct_drives: torque_limit of joint '" + cfg_.joints[j] + "' must be positive and finite (N m), got " +
+             std::to_string(p.torque_limit));
+      if (!(p.time_constant >= 0.0) || !std::isfinite(p.time_constant))
+        fail("direct_drives: time_constant of joint '" + cfg_.joints[j] + "' must be a finite value >= 0 (s), got " +
+             std::to_string(p.time_constant));
+    }
+    // the DSPs' gains are not used; accepted when absent or one per joint
+    if ((!cfg_.stance_gains.empty() && cfg_.stance_gains.size() != nju) ||
+        (!cfg_.swing_gains.empty() && cfg_.swing_gains.size() != nju))
+      fail("world: torque controller gains must be given for every joint or not at all (direct drives do not use them)");
+  } else {
+    if (cfg_.stance_gains.size() != nju || cfg_.swing_gains.size() != nju)
+      fail("world: torque controller gains must be given for every joint");
+    if (cfg_.seas.size() != nju) fail("world: SEA parameters must be given for every joint");
+  }
   for (const SeaParameters& p : cfg_.seas) {
     if (!(p.stiffness > 0.0) || !(p.rotor_inertia > 0.0) || !(p.torque_limit > 0.0) || !std::isfinite(p.stiffness) ||
         !std::isfinite(p.rotor_inertia) || !std::isfinite(p.torque_limit))
@@ -123,8 +146,11 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
                       {s.mocap_noise, "sensors.mocap.noise"}, {s.dropout_rate, "sensors.mocap.dropout_rate"},
                       {s.dropout_duration, "sensors.mocap.dropout_duration"},
                       {s.contact_threshold, "sensors.contact.threshold"}, {s.contact_debounce, "sensors.contact.debounce"},
-                      {cfg_.support_time, "support_time"}})
+                      {cfg_.support_time, "support_time"}, {cfg_.support_stiffness, "support_stiffness"},
+                      {cfg_.support_damping, "support_damping"}, {cfg_.support_rot_stiffness, "support_rot_stiffness"},
+                      {cfg_.support_rot_damping, "support_rot_damping"}})
     requireNonNegative(v, n);
+  if (!std::isfinite(cfg_.fall_height)) fail("fall_height must be a finite height (m)");
   if (!(s.occlusion_probability >= 0.0 && s.occlusion_probability <= 1.0))
     fail("sensors.mocap.occlusion_probability must be in [0, 1]");
   for (const auto& p : cfg_.pushes)
@@ -176,6 +202,7 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
     dadr_.push_back(m_->jnt_dofadr[jid]);
   }
   for (const SeaParameters& p : cfg_.seas) sea_.emplace_back(p);
+  for (const DirectDriveParameters& p : cfg_.direct_drives) dd_.emplace_back(p);
   for (const auto& l : cfg_.leds) led_site_.push_back(idOf(m_, mjOBJ_SITE, l, "site"));
   for (const auto& f : cfg_.feet) {
     foot_site_.push_back(idOf(m_, mjOBJ_SITE, f, "site"));
@@ -185,8 +212,10 @@ Simulation::Simulation(const std::string& world_xml, SimConfig config) : cfg_(st
   imu_gyro_adr_ = m_->sensor_adr[idOf(m_, mjOBJ_SENSOR, "imu_gyro", "sensor")];
   imu_accel_adr_ = m_->sensor_adr[idOf(m_, mjOBJ_SENSOR, "imu_accel", "sensor")];
 
-  dsp_.resize(static_cast<std::size_t>(nj_));
-  for (int j = 0; j < nj_; ++j) dsp_[static_cast<std::size_t>(j)].setGains(cfg_.stance_gains[static_cast<std::size_t>(j)], cfg_.swing_gains[static_cast<std::size_t>(j)]);
+  if (dd_.empty()) {
+    dsp_.resize(static_cast<std::size_t>(nj_));
+    for (int j = 0; j < nj_; ++j) dsp_[static_cast<std::size_t>(j)].setGains(cfg_.stance_gains[static_cast<std::size_t>(j)], cfg_.swing_gains[static_cast<std::size_t>(j)]);
+  }
   rng_.seed(cfg_.seed);
   // the IMU's bias: the configured magnitude in a random direction (per seed)
   Eigen::Vector3d dir(gauss(1.0), gauss(1.0), gauss(1.0));
@@ -269,8 +298,8 @@ void Simulation::checkDivergence(double t_step) {
   if (!reason) {
     for (int i = 0; i < m_->nq && !reason; ++i) if (bad(d_->qpos[i])) reason = "state_qpos";
     for (int i = 0; i < m_->nv && !reason; ++i) if (bad(d_->qvel[i]) || bad(d_->qacc[i])) reason = "state_qvel";
-    for (int j = 0; j < nj_ && !reason; ++j)
-      if (bad(sea_[static_cast<std::size_t>(j)].angle()) || bad(sea_[static_cast<std::size_t>(j)].velocity())) reason = "state_rotor";
+    for (std::size_t j = 0; j < sea_.size() && !reason; ++j)
+      if (bad(sea_[j].angle()) || bad(sea_[j].velocity())) reason = "state_rotor";
   }
   if (!reason) return;
   diverged_ = true;
@@ -305,7 +334,7 @@ Eigen::VectorXd Simulation::qpos() const { return Eigen::Map<const Eigen::Vector
 Eigen::VectorXd Simulation::qvel() const { return Eigen::Map<const Eigen::VectorXd>(d_->qvel, m_->nv); }
 Eigen::VectorXd Simulation::rotorAngles() const {
   Eigen::VectorXd out(nj_);
-  for (int j = 0; j < nj_; ++j) out[j] = sea_[static_cast<std::size_t>(j)].angle();
+  for (int j = 0; j < nj_; ++j) out[j] = dd_.empty() ? sea_[static_cast<std::size_t>(j)].angle() : d_->qpos[qadr_[static_cast<std::size_t>(j)]];
   return out;
 }
 
@@ -320,7 +349,7 @@ void Simulation::setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qv
   divergence_reason_.clear();
   for (int i = 0; i < m_->nq; ++i) d_->qpos[i] = qpos[i];
   for (int i = 0; i < m_->nv; ++i) d_->qvel[i] = qvel[i];
-  for (int j = 0; j < nj_; ++j) sea_[j].setState(d_->qpos[qadr_[j]], d_->qvel[dadr_[j]]);  // unloaded springs
+  for (std::size_t j = 0; j < sea_.size(); ++j) sea_[j].setState(d_->qpos[qadr_[j]], d_->qvel[dadr_[j]]);  // unloaded springs
   mj_forward(m_, d_);
   support_p_ = Eigen::Map<const Eigen::Vector3d>(d_->xpos + 3 * torso_);
   support_R_ = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(d_->xmat + 9 * torso_);
@@ -335,12 +364,15 @@ void Simulation::sampleSensors(double t) {
   faults_active_ = activeFaults(t);
   auto active = [&](Fault k) { return (faults_active_ >> static_cast<int>(k)) & 1u; };
   // joint-level sensors (the DSPs use their own joint's values at once; the central PC later)
+  const bool direct = !dd_.empty();
   for (int j = 0; j < nj_; ++j) {
     // the torque sensor measures the spring's deflection; an ideal torque source's measures the
-    // torque it applies (its rotor follows the link: no deflection to measure)
-    const double applied = cfg_.ideal_torque ? motor_cmd_[j]
-                                             : sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]);
+    // torque it applies (its rotor follows the link: no deflection to measure), as does a direct
+    // drive's (its current, times the torque constant)
+    const double applied = cfg_.ideal_torque || direct ? motor_cmd_[j]
+                                                       : sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]);
     dsp_tau_sensor_[j] = applied + s.torque_bias + gauss(s.torque_noise);
+    if (direct) continue;  // no DSP to feed
     dsp_motor_vel_[j] = sea_[j].velocity();
     // the link encoder's differentiated velocity, for a DSP that damps the deflection rate (drawn
     // only then: the noise stream of motor-velocity damping stays as it was); a frozen encoder's is 0
@@ -361,8 +393,9 @@ void Simulation::sampleSensors(double t) {
     for (int j = 0; j < nj_; ++j) {
       msg.q[j] = d_->qpos[qadr_[j]] + gauss(s.joint_noise);
       msg.dq[j] = d_->qvel[dadr_[j]] + gauss(s.joint_velocity_noise);
-      msg.qm[j] = sea_[j].angle() + gauss(s.motor_noise);
-      msg.dqm[j] = sea_[j].velocity();
+      // a direct drive's motor encoder reads the link through the rigid transmission
+      msg.qm[j] = (direct ? d_->qpos[qadr_[j]] : sea_[j].angle()) + gauss(s.motor_noise);
+      msg.dqm[j] = direct ? d_->qvel[dadr_[j]] : sea_[j].velocity();
     }
     if (active(Fault::kEncoderFrozen)) {
       // a frozen link encoder repeats one reading (its DSP differentiates it to zero)
@@ -498,7 +531,28 @@ void Simulation::stepOnce() {
   const bool dsp_tick = t >= next_dsp_ - 1e-12;
   if (dsp_tick) next_dsp_ += 1.0 / cfg_.torque_rate;
   const double dt = 1.0 / cfg_.torque_rate;
-  for (int j = 0; j < nj_ && dsp_tick; ++j) {
+  if (!dd_.empty()) {
+    // direct drives: the current loop every physics step, towards the reference delivered last
+    const double step = m_->opt.timestep;
+    const bool limited = (faults_active_ >> static_cast<int>(Fault::kTorqueLimit)) & 1u;
+    for (int j = 0; j < nj_; ++j) {
+      const double ref = dsp_command_.torque.size() == nj_ ? dsp_command_.torque[j] : 0.0;
+      DirectDriveActuator& a = dd_[static_cast<std::size_t>(j)];
+      const bool fault = limited && j == cfg_.faults.torque_limit_joint;
+      if (cfg_.ideal_torque) {
+        motor_cmd_[j] = ref;
+        if (fault) {
+          const double lim = cfg_.faults.torque_limit_scale * a.parameters().torque_limit;
+          motor_cmd_[j] = std::clamp(motor_cmd_[j], -lim, lim);
+        }
+        a.setTorque(motor_cmd_[j]);
+      } else {
+        const double lim = (fault ? cfg_.faults.torque_limit_scale : 1.0) * a.parameters().torque_limit;
+        motor_cmd_[j] = a.step(ref, lim, a.lagWeight(step));
+      }
+    }
+  }
+  for (int j = 0; j < nj_ && dsp_tick && dd_.empty(); ++j) {
     const double ref = dsp_command_.torque.size() == nj_ ? dsp_command_.torque[j] : 0.0;
     double tau_m;
     if (cfg_.ideal_torque) {
@@ -523,7 +577,7 @@ void Simulation::stepOnce() {
   if (diverged_) return;  // nothing after this step is physics: no sensor sample, no fall test
   sampleSensors(d_->time);
   const Eigen::Map<const Eigen::Vector3d> p(d_->xpos + 3 * torso_);
-  if (p[2] < 0.3 || !std::isfinite(p[2])) fell_ = true;
+  if (p[2] < cfg_.fall_height || !std::isfinite(p[2])) fell_ = true;
 }
 
 void Simulation::applyExternalWrenches(double t) {
@@ -538,20 +592,22 @@ void Simulation::applyExternalWrenches(double t) {
     double vel[6];
     mj_objectVelocity(m_, d_, mjOBJ_XBODY, torso_, vel, 0);  // the held point is the frame origin
     const Eigen::AngleAxisd err(support_R_ * R.transpose());
-    const Eigen::Vector3d f = 20000.0 * (support_p_ - p) - 1000.0 * Eigen::Vector3d(vel[3], vel[4], vel[5]);
-    const Eigen::Vector3d tq = 2000.0 * err.angle() * err.axis() - 100.0 * Eigen::Vector3d(vel[0], vel[1], vel[2]);
+    const Eigen::Vector3d f =
+        cfg_.support_stiffness * (support_p_ - p) - cfg_.support_damping * Eigen::Vector3d(vel[3], vel[4], vel[5]);
+    const Eigen::Vector3d tq = cfg_.support_rot_stiffness * err.angle() * err.axis() -
+                               cfg_.support_rot_damping * Eigen::Vector3d(vel[0], vel[1], vel[2]);
     for (int k = 0; k < 3; ++k) { xfrc[k] += f[k]; xfrc[3 + k] += tq[k]; }
   }
 }
 
 void Simulation::stepPhysics() {
   const double dt = m_->opt.timestep;
-  if (cfg_.ideal_torque) {
+  if (cfg_.ideal_torque || !dd_.empty()) {
     // an ideal torque source applies the reference at the joint; the rotor follows the link, so
-    // the spring stays unloaded
+    // the spring stays unloaded. A direct drive applies its torque at the joint (no spring)
     for (int j = 0; j < nj_; ++j) d_->qfrc_applied[dadr_[j]] = motor_cmd_[j];
     mj_step(m_, d_);
-    for (int j = 0; j < nj_; ++j) sea_[j].setState(d_->qpos[qadr_[j]], d_->qvel[dadr_[j]]);
+    for (std::size_t j = 0; j < sea_.size(); ++j) sea_[j].setState(d_->qpos[qadr_[j]], d_->qvel[dadr_[j]]);
     return;
   }
   // the springs at the start of the step act on both sides over it (MuJoCo's own treatment of a
@@ -603,9 +659,12 @@ void Simulation::logRow(double t) {
   std::array<double, kMaxJoints> tmp{};
   for (int j = 0; j < nj_; ++j) tmp[j] = d_->qpos[qadr_[j]];
   put(kJointPosition, tmp.data(), nj_);
-  for (int j = 0; j < nj_; ++j) tmp[j] = sea_[j].angle();
+  // (direct drives: the motor is the link's angle, the "spring" torque the applied torque)
+  const bool direct = !dd_.empty();
+  for (int j = 0; j < nj_; ++j) tmp[j] = direct ? d_->qpos[qadr_[j]] : sea_[j].angle();
   put(kMotorPosition, tmp.data(), nj_);
-  for (int j = 0; j < nj_; ++j) tmp[j] = cfg_.ideal_torque ? motor_cmd_[j] : sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]);
+  for (int j = 0; j < nj_; ++j)
+    tmp[j] = cfg_.ideal_torque || direct ? motor_cmd_[j] : sea_[j].parameters().stiffness * sea_[j].deflection(d_->qpos[qadr_[j]]);
   put(kSpringTorque, tmp.data(), nj_);
   for (int j = 0; j < nj_; ++j) tmp[j] = command_.torque.size() == nj_ ? command_.torque[j] : 0.0;
   put(kTorqueCommand, tmp.data(), nj_);

@@ -20,10 +20,13 @@ const char* kNames[StandBehavior::kTelemetry] = {
 const char* StandBehavior::telemetryName(int i) { return kNames[i]; }
 
 StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
+  if (opt_.left_foot == opt_.right_foot)
+    throw std::invalid_argument("StandOptions: left_foot and right_foot must be two different frames, both are '" +
+                                opt_.left_foot + "'");
   RobotModelOptions mo;
   mo.tracked_frames = {opt_.left_foot, opt_.right_foot};
   mo.armature = opt_.armature;
-  model_ = std::make_unique<RobotModel>(opt_.urdf, mo);
+  model_ = loadRobotModel(opt_.urdf, mo, {"StandOptions.left_foot", "StandOptions.right_foot"});
   StateEstimatorOptions eo;
   eo.led_pattern = opt_.led_pattern;
   eo.foot_frames = {model_->trackedFrameIndex(opt_.left_foot), model_->trackedFrameIndex(opt_.right_foot)};

@@ -71,12 +71,15 @@ std::unique_ptr<StepStrategy> makeStepStrategy(const WalkingOptions& o, const Te
 const char* WalkingBehavior::telemetryName(int i) { return kNames[i]; }
 
 WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFactory& factory) : opt_(std::move(options)) {
+  if (opt_.left_foot == opt_.right_foot)
+    throw std::invalid_argument("WalkingOptions: left_foot and right_foot must be two different frames, both are '" +
+                                opt_.left_foot + "'");
   RobotModelOptions mo;
-  mo.tracked_frames = {"lfoot", "rfoot"};
+  mo.tracked_frames = {opt_.left_foot, opt_.right_foot};
   mo.armature = opt_.armature;
-  model_ = std::make_unique<RobotModel>(opt_.urdf, mo);
-  lfoot_ = model_->trackedFrameIndex("lfoot");
-  rfoot_ = model_->trackedFrameIndex("rfoot");
+  model_ = loadRobotModel(opt_.urdf, mo, {"WalkingOptions.left_foot", "WalkingOptions.right_foot"});
+  lfoot_ = model_->trackedFrameIndex(opt_.left_foot);
+  rfoot_ = model_->trackedFrameIndex(opt_.right_foot);
   StateEstimatorOptions eo;
   eo.led_pattern = opt_.estimator.led_pattern;
   eo.foot_frames = {lfoot_, rfoot_};
@@ -94,12 +97,12 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFacto
   wo.dt = opt_.dt;
   wo.torque_limit = opt_.torque_limit_stance;
   dual_ = std::make_unique<WboscController>(
-      *model_, std::vector<ContactSpec>{{"lfoot"}, {"rfoot"}},
+      *model_, std::vector<ContactSpec>{{opt_.left_foot}, {opt_.right_foot}},
       std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0}, {"body", TaskType::kOrientation, "", {2, 1, 0}, 0}}, wo);
   dual_->internal_force_mode = InternalForceMode::kUserReference;
   setGains(dual_->task(0), opt_.dual_gains, 0);
   setGains(dual_->task(1), opt_.dual_gains, 1);
-  auto single = [&](const char* stance, const char* swing) {
+  auto single = [&](const std::string& stance, const std::string& swing) {
     auto c = std::make_unique<WboscController>(
         *model_, std::vector<ContactSpec>{{stance}},
         std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0},
@@ -112,8 +115,8 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFacto
     c->task(2).integral_limit.setConstant(0.02);
     return c;
   };
-  single_left_ = single("lfoot", "rfoot");
-  single_right_ = single("rfoot", "lfoot");
+  single_left_ = single(opt_.left_foot, opt_.right_foot);
+  single_right_ = single(opt_.right_foot, opt_.left_foot);
   const double h0 = opt_.planner.com_height > 0 ? opt_.planner.com_height : 0.8;
   terrain_ = std::make_unique<Terrain>(opt_.terrain, opt_.terrain_options);  // validates the map
   terrain_->comSurface().setOffset(h0);

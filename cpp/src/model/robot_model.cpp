@@ -498,4 +498,17 @@ const Matrix6Xd& RobotModel::frameJacobian(int k) const { return impl_->frame_J[
 const Vector6d& RobotModel::frameJdotQdot(int k) const { return impl_->frame_Jdqd[static_cast<std::size_t>(k)]; }
 const Eigen::Matrix3d& RobotModel::baseRotation() const { return impl_->base_rot; }
 
+std::unique_ptr<RobotModel> loadRobotModel(const std::string& urdf_path, const RobotModelOptions& options,
+                                           const std::vector<std::string>& sources) {
+  try {
+    return std::make_unique<RobotModel>(urdf_path, options);
+  } catch (const std::invalid_argument& e) {
+    // the constructor's message for a tracked frame the model lacks starts "unknown frame '<name>'"
+    const std::string what = e.what();
+    for (std::size_t i = 0; i < std::min(sources.size(), options.tracked_frames.size()); ++i)
+      if (what.rfind("unknown frame '" + options.tracked_frames[i] + "'", 0) == 0) fail(sources[i] + ": " + what);
+    throw;
+  }
+}
+
 }  // namespace wbosc

@@ -22,9 +22,13 @@
 //                   spring's deflection change (spring torque / stiffness) explains, by
 //                   `encoder_slip`: the link moved and the encoder did not. From then on the link
 //                   angle is the motor angle minus the deflection (τ_s / k), the link velocity its
-//                   low-passed derivative.
-//   torque limit    not observable as such: the spring torque missing the commanded torque by more
-//                   than `torque_error` for `torque_error_time` is recorded (torque_tracking); the
+//                   low-passed derivative. Without springs (`series_elastic` false: direct drives,
+//                   the motor encoder reads the link through a rigid transmission) the test is the
+//                   motor encoder moving by more than `encoder_slip` alone, and the substitutes
+//                   are the motor encoder's angle and velocity themselves (no stiffness used).
+//   torque limit    not observable as such: the measured joint torque (spring torque; a direct
+//                   drive's current-sensed torque) missing the commanded torque by more than
+//                   `torque_error` for `torque_error_time` is recorded (torque_tracking); the
 //                   robot carries on (nothing it could redistribute: one stance leg, point foot).
 //   balance lost    the estimated torso tilt beyond `tilt_limit` (any cause) -> safe state.
 #pragma once
@@ -62,10 +66,15 @@ struct FaultMonitorOptions {
   // amplifies the high-frequency part: frozen right knee with encoder_slip 0.01, 10 of 16 runs
   // survived at 5 ms, 24 of 24 at 10 ms (docs/world.md, "Faults").
   double encoder_velocity_filter = 0.01;
+  // true: series elastic actuators (the encoder test reasons across the spring); false: rigid
+  // transmissions (direct drives), the motor encoder is a second link encoder and
+  // spring_stiffness / stiffness_margin are not used
+  bool series_elastic = true;
   // N m/rad per joint (model order), the robot's knowledge of its springs; empty: Hume's
+  // (FaultMonitor::configure: 440, 450, 455, 440, 360, 415; 400 beyond six joints)
   Eigen::VectorXd spring_stiffness;
   double stiffness_margin = 0.8;    // the encoder test uses this fraction of the stiffness (conservative)
-  double torque_error = 20.0;       // N m
+  double torque_error = 20.0;       // N m (Hume's scale: a light robot needs a smaller one)
   double torque_error_time = 0.05;  // s
   double safe_damping = 3.0;        // N m s/rad at every joint in the safe state
   double tilt_limit = 0.35;         // rad: estimated torso tilt beyond this -> safe state (0: off)
@@ -231,14 +240,21 @@ class FaultMonitor {
           qm_at_[i] = qm;
           tau_at_[i] = tau;
         } else {
-          const double moved = std::abs(qm - qm_at_[i]) - std::abs(tau - tau_at_[i]) / (opt_.stiffness_margin * k_[j]);
+          // (rigid: the motor moved as the link did)
+          const double moved = opt_.series_elastic
+                                   ? std::abs(qm - qm_at_[i]) - std::abs(tau - tau_at_[i]) / (opt_.stiffness_margin * k_[j])
+                                   : std::abs(qm - qm_at_[i]);
           if (moved > opt_.encoder_slip) {
             frozen_[i] = true;
             log_.add(Fault::kEncoderFrozen, j, time);
           }
         }
       }
-      if (frozen_[i]) {
+      if (frozen_[i] && !opt_.series_elastic) {
+        // a rigid transmission: the motor encoder is the link's
+        clean.joint_position[j] = in.motor_position[j];
+        clean.joint_velocity[j] = in.motor_velocity[j];
+      } else if (frozen_[i]) {
         // across the spring: link = motor - deflection; its rate differentiated and low-passed
         // (the motor's own rate differs from the link's by the deflection rate, several rad/s
         // when a stance torque builds up)

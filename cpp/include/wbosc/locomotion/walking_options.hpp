@@ -164,6 +164,10 @@ struct WalkingEstimatorOptions {
 
 struct WalkingOptions {
   std::string urdf;
+  // the feet: URDF frames (links or fixed joints) of the left and the right point foot, the
+  // contact points of every controller and the estimator's rest points (two different frames of
+  // the URDF, else std::invalid_argument naming the option)
+  std::string left_foot = "lfoot", right_foot = "rfoot";
   std::string step_strategy = "phase_space";  // which foot steps, where and when: "phase_space" | "dcm"
   Eigen::VectorXd armature;
   WalkingTiming timing;

@@ -150,4 +150,10 @@ class RobotModel {
   std::unique_ptr<Impl> impl_;
 };
 
+// RobotModel(urdf_path, options), with a tracked frame the model does not have refused naming
+// the option that gave it: `sources[i]` (e.g. "WalkingOptions.left_foot") for
+// options.tracked_frames[i] prefixes the message. Other load errors pass unchanged.
+std::unique_ptr<RobotModel> loadRobotModel(const std::string& urdf_path, const RobotModelOptions& options,
+                                           const std::vector<std::string>& sources);
+
 }  // namespace wbosc

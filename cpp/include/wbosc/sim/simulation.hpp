@@ -7,6 +7,13 @@
 //     -> torque references            -> link delay -> joint torque controllers (DSPs, one per
 //        joint, each seeing only its own joint's sensors) -> motor torques -> physics
 //
+// or, for a robot without springs (SimConfig::direct_drives instead of seas), each joint driven
+// directly: the torque reference (after the link delay) -> the motor's current loop (first-order
+// lag, torque limit; direct_drive_actuator.hpp) -> the joint torque on the link; no DSP torque
+// loop. The drive's reflected rotor inertia and friction are the MuJoCo model's own (joint
+// armature, damping, frictionloss in the MJCF). Its motor encoder reads the link (its own noise),
+// its torque sensor the applied torque (a current-sensed torque: noise and bias as the SEA's).
+//
 // Delays are delays of messages (time-stamped queues), not a slower physics step; they are
 // resolved to the physics step (1/3000 s by default). Truth is used only for logging.
 #pragma once
@@ -23,6 +30,7 @@
 #include <vector>
 
 #include "wbosc/actuation/joint_torque_controller.hpp"
+#include "wbosc/sim/direct_drive_actuator.hpp"
 #include "wbosc/sim/series_elastic_actuator.hpp"
 #include "wbosc/robot_io.hpp"
 
@@ -74,19 +82,39 @@ struct SimConfig {
   std::vector<std::string> leds;       // torso LED sites, in the robot software's pattern order
   std::vector<std::string> feet;       // foot sites (contact switches), in the robot's order
   std::vector<std::string> foot_geoms; // foot contact geoms (truth contact forces)
-  std::vector<SeaParameters> seas;     // SEA mechanics per joint, in `joints` order
+  // The actuators, one kind for every joint: exactly one of these two is given, one entry per
+  // joint in `joints` order (the other empty).
+  std::vector<SeaParameters> seas;     // SEA mechanics per joint (rotor behind the spring, DSP torque loop)
+  // direct drives per joint (no spring, no DSP: the reference through the current loop's lag and
+  // torque limit straight onto the link; direct_drive_actuator.hpp). The drive's rotor inertia and
+  // friction are the MuJoCo model's joint armature / damping / frictionloss, not set here.
+  std::vector<DirectDriveParameters> direct_drives;
   std::string torso = "torso";
   double servo_period = 1.0 / 1500.0;
   double link_delay = 0.0002;
-  double torque_rate = 3000.0;
+  double torque_rate = 3000.0;  // Hz, the SEA torque controllers' (direct drives: every physics step)
+  // the SEA torque controllers' gains per joint (required with seas; with direct_drives empty,
+  // or one per joint and unused)
   std::vector<JointTorqueGains> stance_gains, swing_gains;
   SensorConfig sensors;
   FaultConfig faults;
   std::vector<Push> pushes;
-  double support_time = 0.0;   // the torso is held to its start pose until then (the paper's support)
+  // The start-up support (the paper's): until support_time (s) the torso is held to its start
+  // pose by a spring-damper at its frame origin: force support_stiffness (N/m) times the position
+  // error minus support_damping (N·s/m) times the velocity, torque support_rot_stiffness
+  // (N·m/rad) times the rotation error's angle-axis minus support_rot_damping (N·m·s/rad) times
+  // the angular velocity. The defaults suit Hume (about 20 kg); the explicit physics step bounds
+  // them for a light robot (stiffness / mass and rotational stiffness / inertia well below
+  // (2 / dt)² for stability).
+  double support_time = 0.0;
+  double support_stiffness = 20000.0, support_damping = 1000.0;
+  double support_rot_stiffness = 2000.0, support_rot_damping = 100.0;
+  double fall_height = 0.3;    // m: the run stops as a fall when the torso frame's origin is below this height
   double log_rate = 500.0;
   std::uint64_t seed = 0;
-  bool ideal_torque = false;   // bypass the SEA: the motor torque equals the reference (ideal torque source)
+  // bypass the actuator: the torque on the link equals the reference exactly (ideal torque
+  // source: no SEA dynamics or DSP, no lag, no torque limit; a torque_limit fault still clamps)
+  bool ideal_torque = false;
   bool truth_to_robot = false; // comparison runs: hand the true state to the robot software
 };
 
@@ -99,6 +127,7 @@ class Simulation {
   Simulation& operator=(const Simulation&) = delete;
 
   // MuJoCo layout (links only); rotors start at their link angles and rates (unloaded springs).
+  // (Direct drives keep the torque they apply: their current loops are not reset.)
   void setState(const Eigen::VectorXd& qpos, const Eigen::VectorXd& qvel);
   void setRobot(RobotSoftware* robot) { robot_ = robot; }
   // Telemetry the robot software exposes (logged each log period); may be empty.
@@ -128,7 +157,8 @@ class Simulation {
   double time() const;
   Eigen::VectorXd qpos() const;          // MuJoCo's state (links only)
   Eigen::VectorXd qvel() const;
-  Eigen::VectorXd rotorAngles() const;   // SEA rotor angles, joint order
+  Eigen::VectorXd rotorAngles() const;   // SEA rotor angles, joint order (direct drives: the link angles)
+  bool directDrive() const { return !dd_.empty(); }
   int numJoints() const { return nj_; }
   bool fell() const { return fell_; }
   // Divergence: MuJoCo reported a bad (non-finite or huge) position, velocity or acceleration
@@ -228,7 +258,8 @@ class Simulation {
   RobotSoftware* robot_ = nullptr;
   int nj_ = 0, torso_ = -1, imu_gyro_adr_ = -1, imu_accel_adr_ = -1;
   std::vector<int> qadr_, dadr_, led_site_, foot_site_, foot_geom_, touch_adr_;
-  std::vector<SeriesElasticActuator> sea_;
+  std::vector<SeriesElasticActuator> sea_;  // with seas (else empty)
+  std::vector<DirectDriveActuator> dd_;     // with direct_drives (else empty)
   std::vector<JointTorqueController> dsp_;
   // world-side state of sensors and links
   std::mt19937_64 rng_;
