@@ -7,7 +7,7 @@ find_package(wbosc REQUIRED CONFIG)
 enable_testing()
 
 set(WBOSC_MODELS_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../../models")
-foreach(t test_robot_model test_no_allocation test_contact_force_qp test_stepping example_step_strategy example_controller_loop)
+foreach(t test_robot_model test_no_allocation test_contact_force_qp test_stepping test_fault_monitor example_step_strategy example_controller_loop)
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE wbosc::wbosc)
   target_compile_definitions(${t} PRIVATE WBOSC_MODELS_DIR="${WBOSC_MODELS_DIR}")

@@ -24,7 +24,7 @@ struct SensorReadings {
   JointVector joint_velocity;       // link-side velocity from the DSP (rad/s)
   JointVector motor_position;       // motor-side encoders, at the joint (rad)
   JointVector motor_velocity;
-  JointVector spring_torque;        // spring deflection times stiffness (N·m)
+  JointVector spring_torque;        // spring deflection times stiffness (N·m); direct drives: the current-sensed joint torque
   // IMU, in its own frame
   double imu_stamp = -1.0;
   Eigen::Vector3d gyro = Eigen::Vector3d::Zero();   // rad/s
