@@ -198,6 +198,27 @@ def test_support_gains_change_the_hold():
         _core.Simulation(XML, config(support_rot_damping=-1.0))
 
 
+def test_the_stand_balances_hume_on_direct_drives():
+    """The closed loop on direct drives (150 N m, a 2 ms current loop): the stand's robot software
+    holds Hume up as it does on its SEAs, and the fault monitor sees nothing wrong (the measured
+    torque is the current-sensed one)."""
+    p = dict(stand.DEFAULTS)
+    cfg = C.merge(W.default_world_config(), {"planarizer": {"enabled": True}})
+    xml = W.world_xml_for(cfg, INFO, Q0)
+    sc = W.sim_config(cfg, INFO, 3, support_time=p["support_time"])
+    sc.seas, sc.stance_gains, sc.swing_gains = [], [], []
+    sc.direct_drives = [_core.DirectDriveParameters(150.0, 0.002) for _ in JOINTS]
+    sim = _core.Simulation(xml, sc)
+    sim.set_state(*W.initial_mujoco_state(xml, INFO, Q0, planarizer=True))
+    robot = stand.make_robot(INFO, p, release_time=p["release_time"])
+    sim.set_stand_robot(robot)
+    sim.run(2.0)
+    z = sim.log()["base_position"][:, 2]
+    assert not sim.fell and sim.time == pytest.approx(2.0)
+    assert robot.faults_detected == [] and not robot.safe_state
+    assert abs(z[-1] - z[0]) < 0.02
+
+
 # ---- the feet's frame names
 
 

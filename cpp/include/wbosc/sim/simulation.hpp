@@ -72,7 +72,7 @@ struct FaultConfig {
   bool encoder = false;       // joint `encoder_joint`'s link encoder repeats its last reading, velocity 0
   double encoder_start = 0.0, encoder_duration = 0.0;
   int encoder_joint = 0;
-  bool torque_limit = false;  // joint `torque_limit_joint`'s motor torque limit times `torque_limit_scale`
+  bool torque_limit = false;  // joint `torque_limit_joint`'s motor torque limit (SEA or direct drive) times `torque_limit_scale`
   double torque_limit_start = 0.0, torque_limit_duration = 0.0, torque_limit_scale = 0.5;
   int torque_limit_joint = 0;
 };
