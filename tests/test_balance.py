@@ -134,7 +134,7 @@ def test_measured_step_to_step_map_is_stable_and_no_slower_than_predicted():
     H = np.hstack([X[:-1], np.ones((len(X) - 1, 1))])
     M = np.linalg.lstsq(H, X[1:], rcond=None)[0].T
     measured = np.abs(np.linalg.eigvals(M[:, :2])).max()
-    cfg, tm = balance._hume_cfg()["planner"], balance._hume_cfg()["timing"]
+    cfg, tm = balance.robot_config()["planner"], balance.robot_config()["timing"]
     period = 2 * tm["transition"] + tm["lifting"] + tm["landing"] + tm["dual_support"]
     predicted = np.abs(planning.eigenvalues(0.91, period, cfg["t_prime"][0], cfg["kappa"][0], cfg["dual_time"])).max()
     assert measured < 1.0

@@ -14,7 +14,7 @@ from wbosc.sim import world as W
 
 INFO = hume()
 CFG = C.merge(W.default_world_config(), {})
-Q0 = stand.start_pose(INFO, stand.DEFAULTS)
+Q0 = stand.start_pose(INFO, stand.defaults(INFO))
 XML = W.world_xml_for(CFG, INFO, Q0)
 JOINTS = list(INFO.metadata["actuated_joints"])
 DT = mujoco.MjModel.from_xml_string(XML).opt.timestep
@@ -202,7 +202,7 @@ def test_the_stand_balances_hume_on_direct_drives():
     """The closed loop on direct drives (150 N m, a 2 ms current loop): the stand's robot software
     holds Hume up as it does on its SEAs, and the fault monitor sees nothing wrong (the measured
     torque is the current-sensed one)."""
-    p = dict(stand.DEFAULTS)
+    p = stand.defaults(INFO)
     cfg = C.merge(W.default_world_config(), {"planarizer": {"enabled": True}})
     xml = W.world_xml_for(cfg, INFO, Q0)
     sc = W.sim_config(cfg, INFO, 3, support_time=p["support_time"])

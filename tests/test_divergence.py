@@ -14,7 +14,7 @@ from wbosc.sim import world as W
 def stand_world(world=None, pushes=(), seed=0):
     """The stand experiment's world and robot, built as the experiment builds them."""
     info = hume()
-    p = dict(stand.DEFAULTS)
+    p = stand.defaults()
     cfg = C.merge(W.default_world_config(), {"planarizer": {"enabled": True}})
     if world:
         cfg = C.merge(cfg, world)

@@ -151,7 +151,7 @@ def test_closed_loop_estimator_beats_gyro_only_and_mocap_only():
     from wbosc.experiments import stand
 
     log, timing, fell, _ = stand.simulate(seed=2, duration=4.0)
-    m = stand.metrics_from_log(log, timing, fell, stand.DEFAULTS["support_time"])
+    m = stand.metrics_from_log(log, timing, fell, stand.stand_config()["support_time"])
     assert not fell
     est = m["orientation_estimate_error_rms_rad"]
     assert est < m["orientation_gyro_only_error_rms_rad"]

@@ -10,11 +10,28 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 
 def test_generated_files_up_to_date(tmp_path):
     subprocess.run([sys.executable, str(REPO / "models/hume/generate.py"), str(tmp_path)], check=True)
-    for name in ("hume.urdf", "hume.xml", "hume.json"):
+    for name in ("hume.urdf", "hume.xml"):
         committed = (REPO / "models/hume" / name).read_text()
         assert (tmp_path / name).read_text() == committed, f"{name} is stale: rerun models/hume/generate.py"
         installed = (wbosc.models.MODELS_DIR / "hume" / name).read_text()
         assert installed == committed, f"installed {name} differs from the repository's"
+
+
+def test_hume_description_agrees_with_the_generator():
+    """What the URDF cannot carry is written once in Hume's robot description; the generator's
+    own tables (from shared/hume-facts.md) give the same values."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("hume_generate", REPO / "models/hume/generate.py")
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    meta = gen.make_metadata()
+    info = wbosc.robots.load("hume")
+    for key in ("actuated_joints", "armature", "effort_limit", "crouched_pose", "foot_frames", "base_frame", "imu_frame",
+                "torso_leds", "foot_sphere_radius"):
+        assert info.metadata[key] == meta[key], key
+    # the SEA springs: the world's [sea] table of the description
+    assert info.table("world")["sea"]["spring_stiffness"] == meta["spring_stiffness"]
 
 
 def test_legged_test_robots_up_to_date(tmp_path):

@@ -13,10 +13,10 @@ from wbosc.experiments import balance
 
 
 def test_every_table_key_reaches_its_cpp_field():
-    cfg = balance._hume_cfg()
+    cfg = balance.robot_config()
     o = balance.configured_options(cfg)
     checked = 0
-    for table, path in balance.HUME_TABLES.items():
+    for table, path in balance.ROBOT_TABLES.items():
         obj = balance._group(o, path)
         for key, value in cfg.get(table, {}).items():
             if table == "planner" and key in balance._PLANNER_REFERENCE:
@@ -30,10 +30,10 @@ def test_every_table_key_reaches_its_cpp_field():
 
 
 def test_unset_fields_keep_the_cpp_default():
-    cfg = balance._hume_cfg()
+    cfg = balance.robot_config()
     o = balance.configured_options(cfg)
     defaults = _core.WalkingOptions()
-    for table, path in balance.HUME_TABLES.items():
+    for table, path in balance.ROBOT_TABLES.items():
         obj, ref = balance._group(o, path), balance._group(defaults, path)
         for field in balance._fields(ref):
             set_by_table = field in cfg.get(table, {}) or (table == "planner" and field[:-2] in balance._PLANNER_PAIRS)
@@ -43,7 +43,7 @@ def test_unset_fields_keep_the_cpp_default():
 
 def test_param_defaults_are_the_configured_options():
     """parameters() (what --param may override) restates nothing: each value is the configured field."""
-    o = balance.configured_options(balance._hume_cfg())
+    o = balance.configured_options(balance.robot_config())
     p = balance.parameters("balance")
     for name, (path, field) in balance.STEPPING_PARAMS.items():
         assert p[name] == getattr(balance._group(o, path), field), name
@@ -52,7 +52,7 @@ def test_param_defaults_are_the_configured_options():
 
 @pytest.mark.parametrize("table,key", [("replanning", "replan_untill"), ("planner", "kapa"), ("foot_choice", "abort")])
 def test_unknown_key_is_refused_by_name(table, key):
-    cfg = copy.deepcopy(balance._hume_cfg())
+    cfg = copy.deepcopy(balance.robot_config())
     cfg[table][key] = 1.0
     with pytest.raises(InputError, match=rf"\[{table}\]: unknown key '{key}'"):
         balance.configured_options(cfg)

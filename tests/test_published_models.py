@@ -28,6 +28,7 @@ URDFS = sorted(ROBOTS.rglob("*.urdf")) if ROBOTS else []
 NOT_INSTALLED = "example-robot-data is not installed (pip install 'wbosc[robots]'; `make test` installs it)"
 
 
+
 def _ids(paths):
     return [str(p.relative_to(ROBOTS)) for p in paths]
 
@@ -100,7 +101,10 @@ def test_published_urdf_loads_or_is_refused_truly(path, capfd):
     # loaded: the warning, if any, is the one line on stderr, and strict refuses exactly that
     assert ref is not None
     err = capfd.readouterr().err.splitlines()
-    assert err == [f"wbosc: warning: {w}" for w in model.load_warnings] and len(err) <= 1
+    # printed once per process and text: a model loaded before in this process (Bolt, by its robot
+    # description in other tests) says it no more (test_warning_once_per_process)
+    assert set(err) <= {f"wbosc: warning: {w}" for w in model.load_warnings} and len(err) <= 1
+    assert len(model.load_warnings) <= 1
     if model.load_warnings:
         with pytest.raises(ValueError, match="physically impossible inertia"):
             wbosc.RobotModel(str(path), strict=True)
@@ -137,3 +141,22 @@ def test_cli_info_on_bolt():
     assert r.returncode == 2 and r.stdout == ""
     (line,) = r.stderr.splitlines()
     assert line.startswith("wbosc: error: ") and line.endswith("(refused: strict)")
+
+
+def test_warning_once_per_process(tmp_path):
+    """A model with a warning, loaded three times in one process, says it once (a campaign run
+    builds the same model several times)."""
+    import subprocess
+    import sys
+
+    src = (wbosc.models.MODELS_DIR / "hume" / "hume.urdf").read_text()
+    # a massless link with an inertia: loads with a warning
+    i = src.index("<mass value=", src.index('<link name="abduct_l"'))
+    j = src.index("/>", i)
+    (tmp_path / "m.urdf").write_text(src[:i] + '<mass value="0.0"' + src[j:])
+    code = ("import wbosc, sys; p = sys.argv[1]; ms = [wbosc.RobotModel(p) for _ in range(3)]; "
+            "print(len(ms[0].load_warnings), len(ms[2].load_warnings))")
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "m.urdf")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["1", "1"]  # every load knows its warning ...
+    assert len([l for l in r.stderr.splitlines() if l.startswith("wbosc: warning:")]) == 1  # ... said once

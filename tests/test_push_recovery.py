@@ -152,7 +152,7 @@ def test_a_push_late_in_the_landing_is_answered_before_the_nominal_switch():
     quiet, *_ = balance.simulate("realistic", seed=0, duration=3.0)
     t_plan, _, y_plan, _ = next(p for p in _plans(quiet) if p[0] > 2.0 and p[3] > 0.5)
     # the plan comes at plan_fraction (70 %) of the lifting; then the rest of it and the landing
-    pl = balance._hume_cfg()["timing"]
+    pl = balance.robot_config()["timing"]
     switch = t_plan + (1.0 - _core.ReplanOptions().plan_fraction) * pl["lifting"] + pl["landing"]
     push = [{"start": switch - 0.085, "duration": 0.1, "force": [0.0, 50.0, 0.0]}]
 
@@ -249,7 +249,7 @@ def test_a_wide_recovery_step_starts_its_landing_when_it_is_planned():
     ideal gait the cases were 11 N s leftward pushes at 3.15-3.21 s.)"""
     from wbosc.experiments import balance
 
-    lifting = balance._hume_cfg()["timing"]["lifting"]
+    lifting = balance.robot_config()["timing"]["lifting"]
     log, _, fell, _ = balance.simulate("realistic", seed=3, duration=6.0)
     assert not fell and min(_lifting_durations(log)) > lifting - 0.002
 
@@ -322,7 +322,7 @@ def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
     import numpy as np
     from wbosc.experiments import balance
 
-    lifting = balance._hume_cfg()["timing"]["lifting"]
+    lifting = balance.robot_config()["timing"]["lifting"]
     start = 3.09
     push = [{"start": start, "duration": 0.1, "force": [0.0, -100.0, 0.0]}]
     moved = {}

@@ -63,7 +63,7 @@ def test_locked_output_step_matches_linear_model(joint, kind):
 def test_motor_damping_gives_the_design_damping_ratio_for_every_joint_and_schedule():
     from wbosc import config
 
-    cfg = config.load("world")
+    cfg = W.default_world_config()
     tc, sea = cfg["torque_control"], cfg["sea"]
     for j in range(6):
         for kp, kd in ((tc["stance_kp"][j], tc["kd_motor"][j]), (tc["swing_kp"][j], tc["swing_kd_motor"][j])):
@@ -95,7 +95,7 @@ def test_gain_schedule_changes_response_as_predicted():
     response follows its own linear model, and the two differ by more than that tolerance."""
     from wbosc import config
 
-    tc = config.load("world")["torque_control"]
+    tc = W.default_world_config()["torque_control"]
     j = 5 - 1  # r_hip in the model's joint order
     w_sim, w_model = {}, {}
     for kind, ki in (("stance", tc["stance_ki"][j]), ("swing", tc["swing_ki"][j])):

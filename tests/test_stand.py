@@ -8,7 +8,7 @@ from wbosc.experiments import stand
 @pytest.fixture(scope="module")
 def ten_seconds():
     log, timing, fell, _ = stand.simulate(seed=0, duration=10.0)
-    return log, stand.metrics_from_log(log, timing, fell, stand.DEFAULTS["support_time"])
+    return log, stand.metrics_from_log(log, timing, fell, stand.stand_config()["support_time"])
 
 
 def test_stand_holds_ten_seconds(ten_seconds):
@@ -32,7 +32,7 @@ def test_internal_force_tracks_its_reference(ten_seconds):
 def test_backward_push_of_ten_newton_seconds_is_survived():
     pushes = [{"start": 1.0, "duration": 0.3, "force": [-10.0 / 0.3, 0.0, 0.0]}]  # 10 N s over 0.3 s
     log, timing, fell, _ = stand.simulate(seed=1, duration=3.0, pushes=pushes)
-    m = stand.metrics_from_log(log, timing, fell, stand.DEFAULTS["support_time"])
+    m = stand.metrics_from_log(log, timing, fell, stand.stand_config()["support_time"])
     assert not m["fell"]
     assert m["max_orientation_error_rad"] <= 0.05
     assert m["foot_slip_max_m"] < 0.005

@@ -7,7 +7,7 @@ from wbosc.experiments import stand, wedge
 
 def metrics(variant, duration):
     log, timing, fell, _ = wedge.simulate(variant, seed=0, duration=duration)
-    return log, wedge.wedge_metrics(log, timing, fell, stand.DEFAULTS["support_time"])
+    return log, wedge.wedge_metrics(log, timing, fell, stand.stand_config()["support_time"])
 
 
 @pytest.fixture(scope="module")

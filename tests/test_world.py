@@ -13,7 +13,7 @@ def recorded_run(overrides, duration=1.0, seed=0, support=True):
     info = hume()
     cfg = C.merge(W.default_world_config(), {"planarizer": {"enabled": True}})
     cfg = C.merge(cfg, overrides)
-    q0 = stand.start_pose(info, stand.DEFAULTS)
+    q0 = stand.start_pose(info, stand.defaults(info))
     sim = W.make_simulation(cfg, info, q0, seed=seed, support_time=duration if support else 0.0)
     robot = _core.RecordingRobot(6)
     sim.set_recording_robot(robot)
@@ -114,7 +114,7 @@ def test_physics_replay_retraces_the_closed_loop_bit_for_bit():
     running; it must do the same physics (same trajectory, so the same contacts and solver work),
     or the ratio of the two wall times would compare different worlds."""
     info = hume()
-    p = dict(stand.DEFAULTS)
+    p = stand.defaults()
     q0 = stand.start_pose(info, p)
     cfg = C.merge(W.default_world_config(), {"planarizer": {"enabled": True}})
     push = W.validate_pushes([{"start": 0.9, "duration": 0.1, "force": [-20.0, 0.0, 0.0]}])
@@ -170,7 +170,7 @@ def test_model_error_changes_the_world_robot_only():
     import mujoco
 
     info = hume()
-    q0 = stand.start_pose(info, stand.DEFAULTS)
+    q0 = stand.start_pose(info, stand.defaults(info))
     base = W.default_world_config()
     err = C.merge(base, {"model_error": {"mass_scale": 1.05, "torso_mass_scale": 1.1,
                                          "torso_com_offset": [0.01, -0.005, 0.0]}})
@@ -194,7 +194,7 @@ def test_faults_reach_the_sensors_and_motors_as_configured():
               "torque_limit": {"enabled": True, "start": 0.3, "duration": 0.4, "joint": "r_knee", "scale": 0.5}}
     info = hume()
     cfg = C.merge(C.merge(W.default_world_config(), {"planarizer": {"enabled": True}}), {"faults": faults})
-    q0 = stand.start_pose(info, stand.DEFAULTS)
+    q0 = stand.start_pose(info, stand.defaults(info))
     sim = W.make_simulation(cfg, info, q0, seed=0, support_time=1.0)
     robot = _core.RecordingRobot(6)
     robot.torque = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 120.0])  # more than half the right knee's 150 N m

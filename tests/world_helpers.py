@@ -22,7 +22,7 @@ class SeaWorld:
         if damping is not None:
             cfg["sea"]["rotor_damping"] = [damping] * 6
             cfg["sea"]["spring_damping"] = [0.0] * 6
-        xml = build_world_xml(str(info.mjcf), info.metadata["actuated_joints"], cfg, start_base_height=1.5)
+        xml = build_world_xml(info.mjcf.read_text(), info, cfg, start_base_height=1.5)
         root = ET.fromstring(xml)
         torso = next(b for b in root.iter("body") if b.get("name") == "torso")
         torso.remove(torso.find("freejoint"))

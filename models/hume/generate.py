@@ -11,7 +11,6 @@ Run ``python models/hume/generate.py`` after changing a number here.
 """
 from __future__ import annotations
 
-import json
 import pathlib
 import sys
 
@@ -189,8 +188,10 @@ SPRING_STIFFNESS = {"r": {"abduction": 440.0, "hip": 360.0, "knee": 415.0},
                     "l": {"abduction": 440.0, "hip": 450.0, "knee": 455.0}}
 
 
-def make_metadata() -> str:
-    """What the URDF cannot carry, in the model's joint order: armature, SEA springs, poses, frames."""
+def make_metadata() -> dict:
+    """What the URDF cannot carry, in the model's joint order: armature, SEA springs, poses, frames.
+    Hume's robot description (python/wbosc/robots/hume.toml) holds these values; a test checks the
+    two agree (tests/test_model_files.py)."""
     joints, armature, stiffness, effort, crouch = [], [], [], [], []
     for side in LEG_ORDER:
         for suffix, _axis, _lo, _hi, eff, arm in JOINTS:
@@ -214,7 +215,7 @@ def make_metadata() -> str:
         "torso_leds": [f"led_torso_{i}" for i in range(len(TORSO_LEDS))],
         "foot_sphere_radius": FOOT_SPHERE_RADIUS,
     }
-    return json.dumps(meta, indent=2) + "\n"
+    return meta
 
 
 def main(argv: list[str]) -> int:
@@ -222,7 +223,6 @@ def main(argv: list[str]) -> int:
     outdir.mkdir(parents=True, exist_ok=True)
     (outdir / "hume.urdf").write_text(make_urdf())
     (outdir / "hume.xml").write_text(make_mjcf())
-    (outdir / "hume.json").write_text(make_metadata())
     return 0
 
 

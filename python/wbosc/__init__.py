@@ -15,6 +15,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from ._core import RobotModel, Status, build_type, conventions, status_message  # noqa: F401
 from .errors import InputError  # noqa: F401
 from .models import ModelInfo, hume, load_model  # noqa: F401
+from . import robots  # noqa: F401,E402
 
 from .version import __version__  # noqa: F401  (pyproject.toml, through the package metadata)
 PACKAGE_DIR = pathlib.Path(__file__).resolve().parent

@@ -58,7 +58,7 @@ def _python_samples(fn, samples: int) -> list[float]:
 
 def bench_ticks(samples: int) -> list[dict]:
     """One full tick (model update + WBOSC) with the paper's task sets, and the dynamics floor."""
-    from .hume_control import dual_support_controller, single_support_controller
+    from .controllers import dual_support_controller, single_support_controller
 
     info = hume()
     model = info.robot_model()
@@ -93,7 +93,7 @@ def bench_internal_force_methods(model, q, v, samples: int) -> list[dict]:
     reference at the CoM (the bench's default references ask for a downward pull of ~3000 N per
     foot, which no friction cone holds: the QP would only time its infeasible exit and the fallback).
     The QP record carries the solver's active-set iterations and status at that state."""
-    from .hume_control import dual_support_controller
+    from .controllers import dual_support_controller
 
     records = []
     for method in ("user", "statics", "qp"):

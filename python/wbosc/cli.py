@@ -17,11 +17,14 @@ def _cmd_info(args) -> int:
     from .info import model_summary
     from .models import load_model
 
-    print(model_summary(load_model(args.model), strict=args.strict))
+    if args.robot is not None and args.model is not None:
+        raise InputError("give either a model (URDF path or name) or --robot, not both")
+    spec = args.robot if args.robot is not None else args.model
+    print(model_summary(load_model(spec), strict=args.strict))
     return 0
 
 
-RUN_KEYS = {"experiment", "seed", "duration", "variant", "state", "goal", "pushes", "world", "params"}
+RUN_KEYS = {"experiment", "robot", "seed", "duration", "variant", "state", "goal", "pushes", "world", "params"}
 
 
 def load_toml(path, what: str = "config file") -> dict:
@@ -72,7 +75,7 @@ def run_config_from_args(args):
     if goal is not None and (not isinstance(goal, (list, tuple)) or len(goal) != 2):
         raise InputError(f"goal must be two numbers X Y, got {goal!r}")
     seed = pick("seed")
-    return RunConfig(experiment=experiment, variant=pick("variant"), seed=0 if seed is None else seed,
+    return RunConfig(experiment=experiment, variant=pick("variant"), robot=pick("robot"), seed=0 if seed is None else seed,
                      duration=pick("duration"), state=pick("state"), goal=tuple(goal) if goal is not None else None,
                      pushes=pushes, world=world, params=params)
 
@@ -135,10 +138,25 @@ def _cmd_config(args) -> int:
     from .config import dumps
 
     exp = experiments.get(args.experiment)
-    cfg = exp.resolve(experiments.RunConfig(exp.name, variant=args.variant))
-    print(dumps({"experiment": exp.name, "variant": cfg.variant, "duration": cfg.duration,
-                 "parameters": exp.parameters(cfg.variant), "world": exp.world(cfg.variant)}))
+    cfg = exp.resolve(experiments.RunConfig(exp.name, variant=args.variant, robot=args.robot))
+    print(dumps({"experiment": exp.name, "variant": cfg.variant, "robot": cfg.robot, "duration": cfg.duration,
+                 "parameters": exp.parameters(cfg.variant, cfg.robot), "world": exp.world(cfg.variant, cfg.robot)}))
     return 0
+
+
+def _cmd_robot(args) -> int:
+    from . import robots
+
+    if args.action == "list":
+        for name in robots.shipped():
+            d = robots.load_description_text(name)
+            print(f"{name:8s} {d.get('summary', '')}")
+        return 0
+    from .robot_check import main as check
+
+    if args.robot is None:
+        raise InputError("wbosc robot check needs a robot: a shipped name or a description file")
+    return check(args.robot)
 
 
 def _parse_push(text: str) -> dict:
@@ -177,9 +195,48 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+PLAN_PAPER = {"height": 0.96, "period": 0.354, "t_prime": 0.185, "kappa": 0.4, "dual_time": 0.0}  # Table II
+
+
+def plan_operating_point(robot) -> dict:
+    """A robot's planner operating point from its description: the CoM height at the balance start
+    pose, the step period (both transitions, lifting, landing, dual support), the dual time, and
+    kappa and t' per axis (x, y)."""
+    from . import robots
+    from .experiments import balance
+
+    info = robots.load(robot)
+    q0 = balance.start_pose(info)
+    model = info.robot_model(tracked_frames=[])
+    model.update(q0, np.zeros(model.nv))
+    foot_z = info.metadata["foot_sphere_radius"] + 0.002
+    d = info.description
+    tm, pl = d["timing"], d["planner"]
+    return {"height": float(model.com_position()[2] - foot_z),
+            "period": 2 * tm["transition"] + tm["lifting"] + tm["landing"] + tm["dual_support"],
+            "dual_time": pl.get("dual_time", 0.0), "kappa": list(pl["kappa"]), "t_prime": list(pl["t_prime"])}
+
+
 def _cmd_plan(args) -> int:
     from . import planning
 
+    if args.robot is not None:
+        op = plan_operating_point(args.robot)
+        for k in ("height", "period", "dual_time"):
+            if getattr(args, k) is None:
+                setattr(args, k, op[k])
+        for axis, i in (("x", 0), ("y", 1)):
+            tp = args.t_prime if args.t_prime is not None else op["t_prime"][i]
+            kp = args.kappa if args.kappa is not None else op["kappa"][i]
+            lam = planning.eigenvalues(args.height, args.period, tp, kp, args.dual_time)
+            print(f"{args.robot} {axis}: h={args.height:.4f} m, T={args.period:.4f} s, t'={tp} s, kappa={kp}, "
+                  f"dual time {args.dual_time:.4f} s: eigenvalues "
+                  + ", ".join(f"{v.real:+.4f}{v.imag:+.4f}j (|lambda| {abs(v):.4f})" for v in lam)
+                  + ("" if np.max(np.abs(lam)) < 1 else "  UNSTABLE"))
+        return 0
+    for k, v in PLAN_PAPER.items():
+        if getattr(args, k) is None:
+            setattr(args, k, v)
     lam = planning.eigenvalues(args.height, args.period, args.t_prime, args.kappa, args.dual_time)
     print(f"step-to-step eigenvalues (h={args.height} m, T={args.period} s, t'={args.t_prime} s, kappa={args.kappa}, "
           f"dual time {args.dual_time} s):")
@@ -214,7 +271,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     pi = sub.add_parser("info", help="print a model's DoFs, joints, frames, mass and CoM")
-    pi.add_argument("model", nargs="?", default="hume", help="shipped model name (hume) or a URDF path")
+    pi.add_argument("model", nargs="?", default=None,
+                    help="a shipped robot (hume, bolt), a robot description (.toml) or a URDF path (default: hume)")
+    pi.add_argument("--robot", default=None, metavar="NAME|PATH", help="the same as the positional model")
     pi.add_argument("--strict", action="store_true",
                     help="refuse physically impossible inertias (default: load them, with one warning line)")
     pi.set_defaults(func=_cmd_info)
@@ -223,6 +282,8 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("experiment", nargs="?", default=None,
                     help="experiment name (drop, stand, wedge, balance, walk, terrain)")
     pr.add_argument("--config", default=None, help="a run's config.toml (or your own): reproduces that run")
+    pr.add_argument("--robot", default=None, metavar="NAME|PATH",
+                    help="a shipped robot (hume, bolt) or a robot description file (docs/robots.md); default hume")
     pr.add_argument("--seed", type=int, default=None)
     pr.add_argument("--duration", type=float, default=None, help="simulated seconds")
     pr.add_argument("--out", default=None, help="run folder (default runs/EXPERIMENT)")
@@ -242,12 +303,15 @@ def build_parser() -> argparse.ArgumentParser:
     pr.set_defaults(func=_cmd_run)
 
     pp = sub.add_parser("plan", help="step-to-step eigenvalues of the phase-space planner (Sec. V-B)")
-    pp.add_argument("--height", type=float, default=0.96, help="CoM height h (m)")
-    pp.add_argument("--period", type=float, default=0.354, help="step period T (s)")
-    pp.add_argument("--t-prime", type=float, default=0.185, help="time to velocity reversal t' (s)")
-    pp.add_argument("--kappa", type=float, default=0.4, help="goal bias kappa")
-    pp.add_argument("--dual-time", type=float, default=0.0,
-                    help="double support after each switch in which the CoM coasts (s; the planner's dual_time)")
+    pp.add_argument("--robot", default=None, metavar="NAME|PATH",
+                    help="the robot's operating point (CoM height at its start pose, step period, dual time, "
+                         "kappa and t' per axis) from its description; the flags below override it")
+    pp.add_argument("--height", type=float, default=None, help="CoM height h (m; default Table II's 0.96)")
+    pp.add_argument("--period", type=float, default=None, help="step period T (s; default 0.354)")
+    pp.add_argument("--t-prime", type=float, default=None, help="time to velocity reversal t' (s; default 0.185)")
+    pp.add_argument("--kappa", type=float, default=None, help="goal bias kappa (default 0.4)")
+    pp.add_argument("--dual-time", type=float, default=None,
+                    help="double support after each switch in which the CoM coasts (s; the planner's dual_time; default 0)")
     pp.add_argument("--target", type=float, default=None, help="also propose t' and kappa for this |lambda|")
     pp.add_argument("--plot", default=None, metavar="PNG", help="plot the phase portrait of a few predicted steps")
     pp.set_defaults(func=_cmd_plan)
@@ -260,7 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
     pc.add_argument("action", choices=["show"])
     pc.add_argument("experiment")
     pc.add_argument("--variant", default=None)
+    pc.add_argument("--robot", default=None, metavar="NAME|PATH", help="a shipped robot or a robot description file")
     pc.set_defaults(func=_cmd_config)
+
+    prc = sub.add_parser("robot", help="robot descriptions: 'wbosc robot check NAME|PATH', 'wbosc robot list'")
+    prc.add_argument("action", choices=["check", "list"])
+    prc.add_argument("robot", nargs="?", default=None, help="a shipped robot (hume, bolt) or a description file")
+    prc.set_defaults(func=_cmd_robot)
 
     pb = sub.add_parser("bench", help="benchmark the model update, the controller tick, estimator, planner and loop")
     pb.add_argument("--json", default=None, help="also write the records to this JSON file")

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.metadata
-import json
 import pathlib
 import xml.etree.ElementTree as ET
 
@@ -23,6 +22,24 @@ class ModelInfo:
     urdf: pathlib.Path
     mjcf: pathlib.Path | None
     metadata: dict
+    # the robot description it came from (python/wbosc/robots/, docs/robots.md); {} for a bare URDF
+    description: dict = dataclasses.field(default_factory=dict, compare=False)
+
+    def table(self, name: str) -> dict:
+        """A table of the robot description (a copy): its controller's ``gains``, ``timing``, ...,
+        ``world`` (its overrides of config/world.toml) or ``experiments``; {} if it has none."""
+        import copy
+
+        return copy.deepcopy(self.description.get(name, {}))
+
+    def led_pattern(self) -> list:
+        """The motion-capture markers' positions in the base frame (m), in the mocap's order: the
+        description's led_positions, or its LED frames' positions at the neutral configuration."""
+        if "led_positions" in self.metadata:
+            return [np.asarray(p, dtype=float) for p in self.metadata["led_positions"]]
+        model = self.robot_model(tracked_frames=list(self.metadata["torso_leds"]))
+        model.update(model.neutral_configuration(), np.zeros(model.nv))
+        return [model.frame_position(n) for n in self.metadata["torso_leds"]]
 
     @property
     def armature(self) -> np.ndarray:
@@ -36,7 +53,7 @@ class ModelInfo:
         """What the controller needs every tick: the feet, the base and the IMU."""
         frames = list(self.foot_frames.values())
         for key in ("base_frame", "imu_frame"):
-            if key in self.metadata:
+            if key in self.metadata and self.metadata[key] not in frames:
                 frames.append(self.metadata[key])
         return frames
 
@@ -64,8 +81,10 @@ def example_robot_data_dir() -> pathlib.Path | None:
 
 
 def hume() -> ModelInfo:
-    d = MODELS_DIR / "hume"
-    return ModelInfo("hume", d / "hume.urdf", d / "hume.xml", json.loads((d / "hume.json").read_text()))
+    """Hume, from its robot description (python/wbosc/robots/hume.toml)."""
+    from . import robots
+
+    return robots.load("hume")
 
 
 # The scaling benchmark's point-foot robots (models/legged/generate.py): name -> (legs, joints per leg)
@@ -83,12 +102,14 @@ def legged(name: str) -> ModelInfo:
 
 
 def load_model(spec: str | None = None) -> ModelInfo:
-    """A shipped model by name (``hume``) or any URDF file by path."""
-    if spec is None or spec == "hume":
-        return hume()
+    """A shipped robot by name (``hume``, ``bolt``), a robot description (.toml) or any URDF file by path."""
+    from . import robots
+
+    if spec is None or spec in robots.shipped() or str(spec).lower().endswith(".toml"):
+        return robots.load(spec)
     path = pathlib.Path(spec)
     if not path.exists():
-        raise InputError(f"model '{spec}' is neither a shipped model (hume) nor an existing file")
+        raise InputError(f"model '{spec}' is neither a shipped robot ({', '.join(robots.shipped())}) nor an existing file")
     if path.suffix.lower() != ".urdf":
         raise InputError(f"model file '{spec}' is not a URDF (expected a .urdf file)")
     try:

@@ -22,6 +22,7 @@
 #include <iostream>
 #include <limits>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -280,7 +281,12 @@ RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& op
   m.frame_J.assign(nf, Matrix6Xd::Zero(6, nv));
   m.frame_Jdqd.assign(nf, Vector6d::Zero());
   (void)nq;
-  for (const auto& w : m.load_warnings) std::cerr << "wbosc: warning: " << w << std::endl;
+  // once per process and text: a campaign or a controller build loads the same model many times
+  static std::mutex warned_mutex;
+  static std::set<std::string> warned;
+  const std::lock_guard<std::mutex> lock(warned_mutex);
+  for (const auto& w : m.load_warnings)
+    if (warned.insert(w).second) std::cerr << "wbosc: warning: " << w << std::endl;
 }
 
 RobotModel::~RobotModel() = default;

@@ -23,7 +23,7 @@ from ..errors import InputError
 
 SPECS_DIR = pathlib.Path(__file__).resolve().parent / "specs"
 
-CAMPAIGN_KEYS = {"name", "description", "experiment", "variant", "runs", "seed", "first_seed", "duration", "state",
+CAMPAIGN_KEYS = {"name", "description", "experiment", "robot", "variant", "runs", "seed", "first_seed", "duration", "state",
                  "goal", "success", "pushes", "focus", "group"}
 FACTOR_KEYS = {"key", "grid", "distribution", "low", "high", "mean", "std", "values", "weights", "scale"}
 DISTRIBUTIONS = {"uniform", "normal", "choice", "integers"}
@@ -317,6 +317,9 @@ class Spec:
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise InputError(f"[campaign] {k} must be a non-negative integer, got {v!r}")
         s.variant, s.duration, s.state = c.get("variant"), c.get("duration"), c.get("state")
+        s.robot = c.get("robot")
+        if s.robot is not None and not isinstance(s.robot, str):
+            raise InputError(f"[campaign] robot must be a robot's name or description path, got {s.robot!r}")
         s.duration_given = s.duration is not None
         s.focus = c.get("focus", [])
         s.group = c.get("group")
@@ -364,7 +367,7 @@ class Spec:
         from ..sim import world as world_mod
 
         exp = self.experiment
-        base = exp.resolve(RunConfig(exp.name, variant=self.variant, duration=self.duration, state=self.state,
+        base = exp.resolve(RunConfig(exp.name, variant=self.variant, robot=self.robot, duration=self.duration, state=self.state,
                                      goal=tuple(self.goal) if self.goal else None, pushes=self.pushes,
                                      world=self.base, params=self.params))
         self.variant = base.variant
@@ -374,9 +377,10 @@ class Spec:
             f.key == "variant" for f in self.factors) else None
         if self.group is not None and self.group not in [f.name for f in self.factors]:
             raise InputError(f"[campaign] group must name a factor, got {self.group!r}")
-        world = config_mod.merge(exp.world(self.variant), self.base) if exp.world(self.variant) else {}
+        w0 = exp.world(self.variant, self.robot)
+        world = config_mod.merge(w0, self.base) if w0 else {}
         flat_world = _flatten(world)
-        params = config_mod.merge(exp.parameters(self.variant), self.params)
+        params = config_mod.merge(exp.parameters(self.variant, self.robot), self.params)
         for f in self.factors:
             key, idx = _split_index(f.key)
             if key in PUSH_KEYS or key in RUN_KEYS:
@@ -423,8 +427,8 @@ class Spec:
                 cfg = self.run_config(0, values)
                 try:
                     cfg = exp.resolve(cfg)
-                    if cfg.world or exp.world(cfg.variant):
-                        world_mod.validate_world_config(config_mod.merge(exp.world(cfg.variant), cfg.world))
+                    if cfg.world or exp.world(cfg.variant, cfg.robot):
+                        world_mod.validate_world_config(config_mod.merge(exp.world(cfg.variant, cfg.robot), cfg.world))
                     if cfg.pushes:
                         world_mod.validate_pushes(cfg.pushes)
                 except InputError as e:
@@ -476,11 +480,11 @@ class Spec:
                 has_push = True
             else:
                 if key.startswith("param."):
-                    tree_defaults = config_mod.merge(exp.parameters(run["variant"]), params)
+                    tree_defaults = config_mod.merge(exp.parameters(run["variant"], self.robot), params)
                     target, matches = params, [key[len("param."):]]
                 else:
                     if eff_world is None:
-                        eff_world = _flatten(config_mod.merge(exp.world(run["variant"]), self.base))
+                        eff_world = _flatten(config_mod.merge(exp.world(run["variant"], self.robot), self.base))
                     tree_defaults = None
                     target = world
                     matches = [k for k in eff_world if fnmatch.fnmatchcase(k, key)]
@@ -490,7 +494,7 @@ class Spec:
         pushes = list(self.pushes)
         if has_push:
             pushes.append(push_from(push))
-        return RunConfig(exp.name, variant=run["variant"], seed=int(run["seed"]), duration=run["duration"],
+        return RunConfig(exp.name, variant=run["variant"], robot=self.robot, seed=int(run["seed"]), duration=run["duration"],
                          state=self.state, goal=tuple(self.goal) if self.goal else None, pushes=pushes,
                          world=world, params=params)
 
@@ -502,7 +506,7 @@ class Spec:
     # -- identity and printing -------------------------------------------------------------------
     def to_dict(self) -> dict:
         c = {"name": self.name, "description": self.description, "experiment": self.experiment.name,
-             "variant": self.variant, "runs": self.runs, "seed": self.seed, "first_seed": self.first_seed,
+             "robot": self.robot, "variant": self.variant, "runs": self.runs, "seed": self.seed, "first_seed": self.first_seed,
              "duration": self.duration, "state": self.state, "goal": self.goal, "pushes": self.pushes or None,
              "success": self.success, "focus": self.focus or None, "group": self.group}
         out = {"campaign": {k: v for k, v in c.items() if v is not None and v != ""}}

@@ -72,10 +72,10 @@ def warm() -> int:
     """Parse the model files once in a new worker (what every run's first call would pay)."""
     import os
 
-    from ..models import hume
+    from .. import robots
 
-    info = hume()
-    info.robot_model(tracked_frames=list(info.metadata["torso_leds"]))
+    info = robots.load(None)
+    info.led_pattern()
     return os.getpid()
 
 

@@ -98,6 +98,24 @@ def merge(defaults: dict, override: dict, prefix: str = "", open_keys: tuple = (
     return out
 
 
+def overlay(defaults: dict, extra: dict, prefix: str = "") -> dict:
+    """defaults with a robot description's values on top: where defaults has the key, as merge()
+    (type-checked); a key it lacks is added (a robot's own tables, such as its actuators)."""
+    out = copy.deepcopy(defaults)
+    for key, value in extra.items():
+        full = f"{prefix}{key}"
+        if key not in out:
+            out[key] = copy.deepcopy(value)
+        elif isinstance(out[key], dict):
+            if not isinstance(value, dict):
+                raise InputError(f"config key '{full}' must be a table")
+            out[key] = overlay(out[key], value, full + ".")
+        else:
+            _check_type(full, out[key], value)
+            out[key] = copy.deepcopy(value)
+    return out
+
+
 def parse_set(assignments: list[str]) -> dict:
     """['a.b=1', 'c=true'] -> {'a': {'b': 1}, 'c': True} (values parsed as TOML)."""
     out: dict = {}

@@ -27,10 +27,10 @@ def get(name: str) -> Experiment:
     return REGISTRY[name]
 
 
-def world_for(experiment: str, variant: str | None = None) -> dict:
+def world_for(experiment: str, variant: str | None = None, robot: str | None = None) -> dict:
     """The effective world configuration an experiment runs with (`wbosc config show`)."""
     exp = get(experiment)
-    return exp.world(exp.resolve(RunConfig(experiment, variant=variant)).variant)
+    return exp.world(exp.resolve(RunConfig(experiment, variant=variant, robot=robot)).variant, robot)
 
 
 def execute(cfg: RunConfig, quiet: bool = True) -> tuple[RunConfig, Outcome]:
@@ -43,6 +43,9 @@ def execute(cfg: RunConfig, quiet: bool = True) -> tuple[RunConfig, Outcome]:
     if cfg.variant is not None:
         m.setdefault("variant", cfg.variant)
     m.setdefault("seed", cfg.seed)
+    from .. import robots
+
+    m.setdefault("robot", robots.load(cfg.robot).name)
     m["success"] = bool(exp.success(m))
     return cfg, outcome
 

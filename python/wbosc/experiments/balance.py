@@ -18,14 +18,19 @@ import numpy as np
 
 from .. import _core, config as config_mod
 from ..errors import InputError
-from ..models import hume
+from .. import robots
 from ..sim import world as world_mod
 from ..sim.progress import run_with_progress
 from .base import Experiment, Outcome
 
 _CFG = config_mod.load("experiments")
 SUPPORT_TIME = _CFG["balance"]["support_time"]
-BASE_HEIGHT = _CFG["balance"]["base_height"]  # m: torso origin above the ground at the start
+
+
+def experiment_config(robot, name: str) -> dict:
+    """config/experiments.toml's [name] with the robot description's [experiments.name] on top."""
+    info = robot if hasattr(robot, "description") else robots.load(robot)
+    return config_mod.overlay(_CFG.get(name, {}), info.table("experiments").get(name, {}))
 
 IDEAL_WORLD = {
     "latency": {"link_delay": 0.0},
@@ -38,32 +43,48 @@ IDEAL_WORLD = {
     },
 }
 PRESETS = ("realistic", "ideal")
-# The stepping experiments' world: the SEA torque loops pass the reference torque to the motor
-# (Vallery's form, f = 1): the planner's model assumes the torque is delivered as commanded
-# (config/experiments.toml [balance] torque_feedforward; the stand and wedge keep the world's f = 0)
-WALKING_WORLD = {"torque_control": {"feedforward": float(_CFG["balance"]["torque_feedforward"])}}
 
 
-START_SHIFT = _CFG["balance"]["start_shift"]  # m: toward the first stance foot (the left)
+def walking_world(info) -> dict:
+    """The stepping experiments' changes to the robot's world: an SEA robot's torque loops pass the
+    reference torque to the motor (Vallery's form, f = 1): the planner's model assumes the torque
+    is delivered as commanded (the description's [experiments.balance] torque_feedforward; the
+    stand and wedge keep the world's f = 0). A direct drive delivers it as it is."""
+    b = experiment_config(info, "balance")
+    if "torque_feedforward" in b and "torque_control" in info.table("world"):
+        return {"torque_control": {"feedforward": float(b["torque_feedforward"])}}
+    return {}
 
 
-def start_pose(info, base_height=BASE_HEIGHT, foot_y=0.1397, shift=START_SHIFT):
+def start_feet(info) -> list:
+    """(x, y) of the start pose's foot points (start_pose): under the hips, [experiments.balance] foot_y."""
+    y = experiment_config(info, "balance")["foot_y"]
+    return [(0.0, y), (0.0, -y)]
+
+
+def start_pose(info, base_height=None, foot_y=None, shift=None):
     """Both feet under the hips, the torso shifted `shift` toward the left (first stance) foot:
-    like the paper's robot, released as it takes its first step, not from a symmetric stance."""
+    like the paper's robot, released as it takes its first step, not from a symmetric stance.
+    Defaults: the description's [experiments.balance] base_height, foot_y and start_shift."""
+    b = experiment_config(info, "balance")
+    base_height = b["base_height"] if base_height is None else base_height
+    foot_y = b["foot_y"] if foot_y is None else foot_y
+    shift = b["start_shift"] if shift is None else shift
     r = info.metadata["foot_sphere_radius"] + 0.002
     return world_mod.stance_pose(info, [0.0, foot_y, r], [0.0, -foot_y, r], base_xy=(0.0, shift),
                                  base_height=base_height)
 
 
-# config/hume.toml's stepping tables and the WalkingOptions group each one sets, field for field
+# the robot description's stepping tables and the WalkingOptions group each one sets, field for field
 # (walking_options.hpp): a key is a C++ field's name; a field the table does not set keeps its C++
 # default, the only default. [planner] sets PlannerParams (its kappa and t_prime pairs are the x and
 # y values; paper_* and eigenvalues_* are Table II's values, kept for the stability check).
-HUME_TABLES = {"timing": "timing", "replanning": "replanning", "foot_choice": "foot_choice", "dcm": "dcm", "swing": "swing",
-               "terrain_perception": "terrain_options", "estimator": "estimator", "planner": "planner.params"}
+ROBOT_TABLES = {"timing": "timing", "replanning": "replanning", "foot_choice": "foot_choice", "dcm": "dcm", "swing": "swing",
+               "terrain_perception": "terrain_options", "estimator": "estimator", "planner": "planner.params",
+                "fault_monitor": "faults"}
 _PLANNER_PAIRS = {"kappa", "t_prime"}
 _PLANNER_REFERENCE = {"paper_kappa", "paper_t_prime", "eigenvalues_x", "eigenvalues_y"}
-# The stepping's --param names and the field each sets (group as in HUME_TABLES' values; "" for
+# The stepping's --param names and the field each sets (group as in ROBOT_TABLES' values; "" for
 # WalkingOptions itself). kappa, t_prime, lift_height and torque_limit are the experiments' own.
 STEPPING_PARAMS = {
     **{n: ("replanning", n) for n in ("replan_velocity_error", "replan_until", "replan_consistency",
@@ -94,14 +115,14 @@ def _fields(obj) -> set:
     return {k for k in dir(obj) if not k.startswith("_") and not callable(getattr(obj, k))}
 
 
-def apply_hume_config(o, hume_cfg) -> None:
-    """Set WalkingOptions `o` from config/hume.toml's stepping tables (HUME_TABLES); an unknown key
+def apply_robot_config(o, robot_cfg) -> None:
+    """Set WalkingOptions `o` from a robot description's stepping tables (ROBOT_TABLES); an unknown key
     is refused by name (a typo would otherwise leave the C++ default in force silently). The groups
     are WalkingOptions' own members (the bindings return references), set in place."""
-    for table, path in HUME_TABLES.items():
+    for table, path in ROBOT_TABLES.items():
         obj = _group(o, path)
         fields = _fields(obj)
-        for key, value in hume_cfg.get(table, {}).items():
+        for key, value in robot_cfg.get(table, {}).items():
             if table == "planner" and key in _PLANNER_REFERENCE:
                 continue
             if table == "planner" and key in _PLANNER_PAIRS:
@@ -111,13 +132,14 @@ def apply_hume_config(o, hume_cfg) -> None:
                 setattr(obj, key, value)
             else:
                 known = sorted(fields | (_PLANNER_PAIRS | _PLANNER_REFERENCE if table == "planner" else set()))
-                raise InputError(f"config/hume.toml [{table}]: unknown key '{key}' (known: {', '.join(known)})")
+                where = robot_cfg.get("name", "the robot")
+                raise InputError(f"robot description '{where}' [{table}]: unknown key '{key}' (known: {', '.join(known)})")
 
 
-def configured_options(hume_cfg):
-    """WalkingOptions with the C++ defaults and config/hume.toml's stepping tables applied."""
+def configured_options(robot_cfg):
+    """WalkingOptions with the C++ defaults and a robot description's stepping tables applied."""
     o = _core.WalkingOptions()
-    apply_hume_config(o, hume_cfg)
+    apply_robot_config(o, robot_cfg)
     return o
 
 
@@ -127,18 +149,20 @@ def stepping_value(name: str, options):
     return getattr(_group(options, path), field)
 
 
-def walking_options(info, hume_cfg, params, height_map=None):
+def walking_options(info, robot_cfg, params, height_map=None):
     """The robot software's options, grouped as WalkingOptions is (timing, swing, planner,
-    estimator, terrain), from config/hume.toml and the run's parameters."""
+    estimator, terrain), from the robot description and the run's parameters."""
     o = _core.WalkingOptions()
     o.urdf = str(info.urdf)
     o.armature = info.armature
-    model = info.robot_model(tracked_frames=list(info.metadata["torso_leds"]))
-    model.update(model.neutral_configuration(), np.zeros(model.nv))
+    o.left_foot, o.right_foot = info.metadata["foot_frames"]["left"], info.metadata["foot_frames"]["right"]
     est = o.estimator
-    est.led_pattern = [model.frame_position(n) for n in info.metadata["torso_leds"]]
+    est.led_pattern = info.led_pattern()
     est.use_truth_state = params["state"] == "truth"
-    apply_hume_config(o, hume_cfg)
+    apply_robot_config(o, robot_cfg)
+    sea = robot_cfg.get("world", {}).get("sea")
+    if sea is not None and "spring_stiffness" not in robot_cfg.get("fault_monitor", {}):
+        o.faults.spring_stiffness = np.asarray(sea["spring_stiffness"], dtype=float)  # the robot knows its springs
     # the run's --param values on top
     for name, (path, field) in STEPPING_PARAMS.items():
         if name in params:
@@ -161,7 +185,7 @@ def walking_options(info, hume_cfg, params, height_map=None):
     sw.lift_height = params["lift_height"]
     if height_map is not None:
         o.terrain = height_map
-    g = hume_cfg["gains"]
+    g = robot_cfg["gains"]
     dual = [g["dual_support"][k] for k in ("com_z", "yaw", "pitch", "roll")]
     single = [g["single_support"][k] for k in ("com_z", "pitch", "roll", "foot_x", "foot_y", "foot_z")]
     o.dual_gains = _core.TaskGains(*(np.array([d[k] for d in dual]) for k in ("kp", "ki", "kd")))
@@ -171,56 +195,61 @@ def walking_options(info, hume_cfg, params, height_map=None):
     return o
 
 
-DEFAULTS = {"state": None, "goal": (0.0, 0.0), "lift_height": _CFG["balance"]["lift_height"],
-            "goal_speed": 0.0, "torque_limit": _CFG["balance"]["torque_limit"], "goal_x_end": 0.0}
+def defaults(info) -> dict:
+    """A stepping run's parameters before the run's own (the robot's lift height and torque limits)."""
+    b = experiment_config(info, "balance")
+    return {"state": None, "goal": (0.0, 0.0), "lift_height": b["lift_height"], "goal_speed": 0.0,
+            "torque_limit": b["torque_limit"], "goal_x_end": 0.0}
 
 
 def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, params=None, quiet=True,
-             tick_timer=None):
+             tick_timer=None, robot=None):
     """One stepping run: (log, timing, fell, steps). tick_timer (a _core.TickTimer, benchmarks
-    only) times every tick of the robot software."""
+    only) times every tick of the robot software. `robot`: a name or description path (None: Hume)."""
     if preset not in PRESETS:
         raise InputError(f"unknown world preset '{preset}' (known: {', '.join(PRESETS)})")
-    p = dict(DEFAULTS, **(params or {}))
+    info = robots.load(robot)
+    p = dict(defaults(info), **(params or {}))
     if p["state"] is None:
         p["state"] = "truth" if preset == "ideal" else "estimator"
     if not np.isfinite(duration) or duration <= 0:
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
-    cfg = _stepping_world(preset)
+    cfg = _stepping_world(preset, info)
     if p.get("world_terrain"):
         cfg = config_mod.merge(cfg, {"terrain": p["world_terrain"]})
     if world:
         cfg = config_mod.merge(cfg, world)
-    info = hume()
     q0 = start_pose(info)
     pushes = world_mod.validate_pushes(pushes)
     ideal_torque = p.get("ideal_torque", preset == "ideal")
     sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=SUPPORT_TIME,
                                     truth_to_robot=p["state"] == "truth", ideal_torque=ideal_torque)
     try:
-        robot = _core.WalkingBehavior(walking_options(info, _hume_cfg(), p, world_mod.perceived_height_map(cfg, seed)))
+        walker = _core.WalkingBehavior(walking_options(info, info.description, p, world_mod.perceived_height_map(cfg, seed)))
     except ValueError as e:  # an impossible terrain option (the map itself was checked)
         raise InputError(str(e)) from None
     from ..sim import terrain as terrain_mod
 
     world_mod.warn_unperceived(cfg["terrain"], terrain_mod.reach_box(
-        (0.0, START_SHIFT), p["goal"], p["goal_x_end"] if p["goal_speed"] > 0 else None), seed)
+        (0.0, experiment_config(info, "balance")["start_shift"]), p["goal"],
+        p["goal_x_end"] if p["goal_speed"] > 0 else None), seed)
     if tick_timer is None:
-        sim.set_walking_robot(robot)
+        sim.set_walking_robot(walker)
     else:
-        sim.set_timed_walking_robot(robot, tick_timer)
-    run_with_progress(sim, duration, quiet, steps=lambda: robot.steps)
+        sim.set_timed_walking_robot(walker, tick_timer)
+    run_with_progress(sim, duration, quiet, steps=lambda: walker.steps)
     log = sim.log()
     tele = log.pop("telemetry")
     for i, name in enumerate(_core.WalkingBehavior.telemetry_names):
         log[f"robot_{name}"] = tele[:, i]
-    return log, sim.timing, sim.fell, robot.steps
+    return log, sim.timing, sim.fell, walker.steps
 
 
-def _hume_cfg():
-    from ..hume_control import load_config
+def robot_config(robot=None) -> dict:
+    """A robot's description (its controller's tables: gains, timing, planner, ...), a copy."""
+    import copy
 
-    return load_config()
+    return copy.deepcopy(robots.load(robot).description)
 
 
 def plan_samples(log):
@@ -285,7 +314,6 @@ def metrics_from_log(log, timing, fell, steps):
     return out
 
 
-TERRAIN = dict(_CFG["terrain"])
 TERRAIN_VARIANTS = ("stairs", "slope", "rough", "slippery")  # besides realistic and ideal (the platform)
 
 
@@ -298,7 +326,7 @@ def terrain_world(kind: str = "platform") -> dict:
     return dict(world_mod.default_world_config()["terrain"], type=kind)
 
 
-def terrain_params(kind: str = "platform", terrain: dict | None = None) -> dict:
+def terrain_params(kind: str = "platform", terrain: dict | None = None, robot=None) -> dict:
     """A terrain walk (Fig. 5): the world's terrain of `kind`, and a goal that moves along x at
     goal_speed until goal_past_end beyond the far end of `terrain` (the world's effective [terrain];
     default: the default geometry of `kind`). A terrain without a far end (flat, wedges) has the
@@ -306,37 +334,42 @@ def terrain_params(kind: str = "platform", terrain: dict | None = None) -> dict:
     (landing heights, edges, swing clearance and the CoM surface from it)."""
     from ..sim import terrain as terrain_mod
 
+    tc = experiment_config(robots.load(robot), "terrain")
     end = terrain_mod.crossing_end(terrain if terrain is not None else terrain_world(kind))
-    return {"world_terrain": {"type": kind}, "goal_speed": TERRAIN["goal_speed"],
-            "goal_x_end": (0.0 if end is None else end) + TERRAIN["goal_past_end"],
-            "swing_quintic": TERRAIN["swing_quintic"]}
+    return {"world_terrain": {"type": kind}, "goal_speed": tc["goal_speed"],
+            "goal_x_end": (0.0 if end is None else end) + tc["goal_past_end"],
+            "swing_quintic": tc["swing_quintic"]}
 
 
-def parameters(mode: str = "balance") -> dict:
+def parameters(mode: str = "balance", robot=None) -> dict:
     """What a run may override (--param KEY=VALUE): the planner's and the stepping's own numbers
-    (defaults from config/hume.toml [planner], [estimator] and config/experiments.toml [balance])."""
-    hc = _hume_cfg()
+    (defaults from the robot description's [planner], [estimator] and [experiments.balance], and
+    config/experiments.toml)."""
+    info = robots.load(robot)
+    hc = info.description
     pl = hc["planner"]
+    d = defaults(info)
     p = {"kappa": list(pl["kappa"]), "t_prime": list(pl["t_prime"]),
-         "lift_height": DEFAULTS["lift_height"], "torque_limit": list(DEFAULTS["torque_limit"])}
+         "lift_height": d["lift_height"], "torque_limit": list(d["torque_limit"])}
     o = configured_options(hc)
     p.update({name: stepping_value(name, o) for name in STEPPING_PARAMS})
     if mode == "terrain":
-        t = terrain_params()
+        t = terrain_params(robot=info)
         p.update(goal_speed=t["goal_speed"], swing_quintic=t["swing_quintic"])
     return p
 
 
-def _stepping_world(preset: str | None) -> dict:
-    """config/world.toml with the stepping experiments' torque loops, and the ideal preset's changes."""
-    cfg = config_mod.merge(world_mod.default_world_config(), WALKING_WORLD)
+def _stepping_world(preset: str | None, info=None) -> dict:
+    """The robot's world with the stepping experiments' torque loops, and the ideal preset's changes."""
+    info = info if info is not None else robots.load(None)
+    cfg = config_mod.merge(world_mod.default_world_config(info), walking_world(info))
     return config_mod.merge(cfg, IDEAL_WORLD) if (preset or "realistic") == "ideal" else cfg
 
 
-def world(variant: str | None = None, mode: str = "balance") -> dict:
-    cfg = _stepping_world(variant)
+def world(variant: str | None = None, mode: str = "balance", robot=None) -> dict:
+    cfg = _stepping_world(variant, robots.load(robot))
     if mode == "terrain":
-        cfg = config_mod.merge(cfg, {"terrain": terrain_params(terrain_kind(variant))["world_terrain"]})
+        cfg = config_mod.merge(cfg, {"terrain": terrain_params(terrain_kind(variant), robot=robot)["world_terrain"]})
     return cfg
 
 
@@ -353,10 +386,11 @@ def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
             raise InputError("walk needs --goal X Y")
         params["goal"] = tuple(cfg.goal)
     if mode == "terrain":
-        params.update(terrain_params(terrain_kind(variant), _EXPERIMENTS[mode].effective_terrain(cfg)))
+        params.update(terrain_params(terrain_kind(variant), _EXPERIMENTS[mode].effective_terrain(cfg), robot=cfg.robot))
     if cfg.params:
-        params.update(config_mod.merge(parameters(mode), cfg.params))
-    log, timing, fell, steps = simulate(preset, cfg.seed, cfg.duration, cfg.pushes, cfg.world, params, quiet=quiet)
+        params.update(config_mod.merge(parameters(mode, cfg.robot), cfg.params))
+    log, timing, fell, steps = simulate(preset, cfg.seed, cfg.duration, cfg.pushes, cfg.world, params, quiet=quiet,
+                                        robot=cfg.robot)
     metrics = dict(experiment=mode, preset=variant, seed=cfg.seed, state_source=state,
                    **metrics_from_log(log, timing, fell, steps))
     metrics["truth_used_by_robot"] = state == "truth"
@@ -366,7 +400,7 @@ def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
         metrics["final_distance_to_goal_m"] = float(np.hypot(com[0] - cfg.goal[0], com[1] - cfg.goal[1]))
     if mode == "terrain":
         metrics["terrain"] = LAST_WORLD["config"]["terrain"]["type"]
-        metrics.update(crossing(log, LAST_WORLD["config"]["terrain"]))
+        metrics.update(crossing(log, LAST_WORLD["config"]["terrain"], standing_height=_standing_height(cfg.robot)))
     metrics["time_outside_map_s"] = time_outside_map(log, LAST_WORLD["config"]["terrain"])
     metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
@@ -378,20 +412,27 @@ def figures(log, metrics, folder) -> None:
     stepping_figures(log, pathlib.Path(folder))
 
 
-def _terrain_duration(variant: str | None) -> float:
+def _standing_height(robot) -> float:
+    """m above the ground under it: the torso origin higher than this is standing (crossing(); the
+    description's [experiments.terrain] standing_height)."""
+    return float(experiment_config(robots.load(robot), "terrain")["standing_height"])
+
+
+def _terrain_duration(variant: str | None, robot=None) -> float:
     """Long enough for the moving goal to take the CoM past the terrain's far end, and 12 s more:
     the realistic robot trails the goal by about 0.45 m (0.2 m before the swing loops damped the
     deflection rate, with 8 s more; docs/world.md) and then stands."""
-    t = terrain_params(terrain_kind(variant))
-    return float(max(25.0, math.ceil((t["goal_x_end"] - TERRAIN["goal_past_end"] + 0.1) / t["goal_speed"] + 12.0)))
+    t = terrain_params(terrain_kind(variant), robot=robot)
+    past = experiment_config(robots.load(robot), "terrain")["goal_past_end"]
+    return float(max(25.0, math.ceil((t["goal_x_end"] - past + 0.1) / t["goal_speed"] + 12.0)))
 
 
 def _experiment(mode: str, summary: str, duration: float, **kw) -> Experiment:
     accepts = {"world", "pushes", "state", "params"} | ({"goal"} if mode == "walk" else set())
     variants = PRESETS + (TERRAIN_VARIANTS if mode == "terrain" else ())
     exp = Experiment(name=mode, summary=summary, simulate=functools.partial(_simulate, mode=mode), figures=figures,
-                     default_duration=_terrain_duration if mode == "terrain" else (lambda v: duration),
-                     world=functools.partial(world, mode=mode), parameters=lambda v: parameters(mode),
+                     default_duration=_terrain_duration if mode == "terrain" else (lambda v, robot=None: duration),
+                     world=lambda v, robot=None: world(v, mode, robot), parameters=lambda v, robot=None: parameters(mode, robot),
                      variants=variants, accepts=frozenset(accepts), check=functools.partial(_check, mode=mode), **kw)
     _EXPERIMENTS[mode] = exp
     return exp
@@ -426,10 +467,12 @@ def plot(log, path):
     plt.close(fig)
 
 
-def crossing(log, terrain: dict | None = None) -> dict:
+def crossing(log, terrain: dict | None = None, standing_height: float = 0.5) -> dict:
     """crossed: the CoM got 0.1 m beyond the terrain's far end (the platform's far edge, the
     last stair, the top of the slope, the end of the rough or slippery patch) with the robot
-    standing (torso above 0.5 m) at that moment; `fell` still reports a later fall. `terrain`:
+    standing (torso origin above `standing_height` m over the ground there: the robot
+    description's [experiments.terrain] standing_height) at that moment; `fell` still reports a
+    later fall. `terrain`:
     the world's [terrain] (default: the platform). A terrain without a far end (flat, wedges)
     has nothing to cross: crossed and crossing_time_s are None."""
     from ..sim import terrain as terrain_mod
@@ -440,7 +483,7 @@ def crossing(log, terrain: dict | None = None) -> dict:
     if end is None:
         return {"crossed": None, "crossing_time_s": None, "max_com_x_m": float(log["com_position"][:, 0].max())}
     beyond = np.nonzero(log["com_position"][:, 0] > end + 0.1)[0]
-    standing = log["base_position"][:, 2] > 0.5 + float(terrain_mod.height(terrain, end + 0.1, 0.0))
+    standing = log["base_position"][:, 2] > standing_height + float(terrain_mod.height(terrain, end + 0.1, 0.0))
     crossed = bool(len(beyond) and standing[beyond[0]])
     return {"crossed": crossed, "crossing_time_s": float(t[beyond[0]]) if crossed else None,
             "max_com_x_m": float(log["com_position"][:, 0].max())}
@@ -460,19 +503,17 @@ def time_outside_map(log, terrain: dict) -> float:
     return float(np.count_nonzero(out) * np.median(np.diff(t)))
 
 
-START_FEET = [(0.0, 0.1397), (0.0, -0.1397)]  # (x, y) of the start pose's foot points (start_pose)
-
-
 def _check(cfg, mode: str) -> None:
     """The stepping experiments start with both feet on level ground at z = 0."""
     from ..sim import terrain as terrain_mod
 
     if cfg.world.get("terrain"):
-        terrain_mod.check_level_start(_EXPERIMENTS[mode].effective_terrain(cfg), START_FEET, mode, cfg.seed)
+        terrain_mod.check_level_start(_EXPERIMENTS[mode].effective_terrain(cfg), start_feet(robots.load(cfg.robot)),
+                                      mode, cfg.seed)
 
 
 def largest_recovered_push(preset="ideal", direction=(1.0, 0.0, 0.0), duration=0.1, start=3.0, horizon=4.0,
-                           hi=40.0, iterations=6, seed=0):
+                           hi=40.0, iterations=6, seed=0, robot=None):
     """Bisection on the impulse (N·s) of a `duration` push on the torso in `direction` (world):
     the largest for which the robot keeps stepping for `horizon` s after it."""
     d = np.asarray(direction, float) / np.linalg.norm(direction)
@@ -480,7 +521,7 @@ def largest_recovered_push(preset="ideal", direction=(1.0, 0.0, 0.0), duration=0
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         push = [{"start": start, "duration": duration, "force": (d * mid / duration).tolist()}]
-        _, _, fell, _ = simulate(preset, seed=seed, duration=start + duration + horizon, pushes=push)
+        _, _, fell, _ = simulate(preset, seed=seed, duration=start + duration + horizon, pushes=push, robot=robot)
         lo, hi = (mid, hi) if not fell else (lo, mid)
     return lo
 

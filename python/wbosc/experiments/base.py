@@ -20,6 +20,7 @@ class RunConfig:
     """Everything that decides a run: the same RunConfig gives the same metrics (up to timing)."""
     experiment: str
     variant: str | None = None
+    robot: str | None = None            # a shipped robot's name or a description path (None: hume)
     seed: int = 0
     duration: float | None = None       # simulated seconds (None: the experiment's default)
     state: str | None = None            # estimator | truth (None: the experiment's default)
@@ -43,9 +44,10 @@ class Experiment:
     summary: str
     simulate: Callable[[RunConfig, bool], Outcome]     # (effective config, quiet) -> Outcome
     figures: Callable[[dict, dict, object], None]      # (log, metrics, plots folder)
-    default_duration: Callable[[str | None], float]
-    world: Callable[[str | None], dict]                # effective world configuration of a variant
-    parameters: Callable[[str | None], dict]           # effective experiment parameters of a variant
+    # each of these takes (variant, robot); robot: a name, a description path or None (Hume)
+    default_duration: Callable[..., float]
+    world: Callable[..., dict]                         # effective world configuration of a variant
+    parameters: Callable[..., dict]                    # effective experiment parameters of a variant
     variants: tuple = ()                               # the first is the default
     # default: it did not fall and did not give up (the robot's safe state, docs/world.md)
     success: Callable[[dict], bool] = lambda m: not m.get("fell", False) and not m.get("safe_state", False)
@@ -54,6 +56,8 @@ class Experiment:
     # the combinations this experiment cannot run (e.g. a terrain under its start feet): InputError,
     # before anything is simulated; given the resolved RunConfig
     check: Callable[[RunConfig], None] | None = None
+    # the robots (description names) it runs on; None: every robot
+    robots: tuple | None = None
 
     @property
     def default_variant(self) -> str | None:
@@ -69,8 +73,13 @@ class Experiment:
                 raise InputError(f"unknown {what} '{cfg.variant}' (known: {', '.join(self.variants)})")
         elif cfg.variant is not None:
             raise InputError(f"the {self.name} experiment has no variants (got '{cfg.variant}')")
+        from .. import robots
+
+        info = robots.load(cfg.robot)  # an unknown robot or a bad description: InputError
+        if self.robots is not None and info.name not in self.robots:
+            raise InputError(f"the {self.name} experiment runs on {', '.join(self.robots)} only, not on '{info.name}'")
         if cfg.duration is None:
-            cfg.duration = float(self.default_duration(cfg.variant))
+            cfg.duration = float(self.default_duration(cfg.variant, cfg.robot))
         if isinstance(cfg.duration, bool) or not isinstance(cfg.duration, (int, float)) or not (
                 math.isfinite(cfg.duration) and cfg.duration > 0):
             raise InputError(f"--duration must be a positive number of seconds, got {cfg.duration}")
@@ -90,9 +99,9 @@ class Experiment:
                 isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in cfg.goal)):
             raise InputError(f"--goal must be two finite numbers X Y (m), got {list(cfg.goal)}")
         if cfg.world:
-            config_mod.merge(self.world(cfg.variant), cfg.world)  # unknown keys / wrong types: InputError
+            config_mod.merge(self.world(cfg.variant, cfg.robot), cfg.world)  # unknown keys / wrong types: InputError
         if cfg.params:
-            config_mod.merge(self.parameters(cfg.variant), cfg.params)
+            config_mod.merge(self.parameters(cfg.variant, cfg.robot), cfg.params)
         if self.check is not None:
             self.check(cfg)
         return cfg
@@ -101,13 +110,14 @@ class Experiment:
         """The world's [terrain] a resolved RunConfig runs on (checked: InputError if impossible)."""
         from ..sim import terrain as terrain_mod
 
-        t = config_mod.merge(self.world(cfg.variant), cfg.world)["terrain"] if cfg.world else self.world(cfg.variant)["terrain"]
+        w = self.world(cfg.variant, cfg.robot)
+        t = config_mod.merge(w, cfg.world)["terrain"] if cfg.world else w["terrain"]
         terrain_mod.validate(t)
         return t
 
     def run_config_dict(self, cfg: RunConfig, world: dict | None) -> dict:
         """What config.toml records: `wbosc run --config` of it repeats the run."""
-        out = {"experiment": self.name, "variant": cfg.variant, "seed": cfg.seed, "duration": cfg.duration,
+        out = {"experiment": self.name, "variant": cfg.variant, "robot": cfg.robot, "seed": cfg.seed, "duration": cfg.duration,
                "state": cfg.state, "goal": list(cfg.goal) if cfg.goal is not None else None,
                "pushes": list(cfg.pushes), "params": cfg.params or None, "world": world}
         return {k: v for k, v in out.items() if v is not None}

@@ -15,7 +15,7 @@ import numpy as np
 
 from .. import conventions
 from ..errors import InputError
-from ..models import hume
+from .. import config as config_mod, robots
 from .base import Experiment, Outcome, RunConfig
 
 DEFAULTS = {"duration": 2.0, "drop_height": 0.05, "kp": 300.0, "kd": 10.0, "log_rate": 200.0}
@@ -31,29 +31,38 @@ def start_state(info, drop_height: float):
     return q
 
 
-def simulate(seed: int = 0, duration: float | None = None) -> tuple[dict, dict]:
-    """(log, metrics) of one drop."""
+def drop_config(robot=None) -> dict:
+    """DEFAULTS with the robot description's [experiments.drop] on top (e.g. its PD gains)."""
+    return config_mod.overlay(DEFAULTS, robots.load(robot).table("experiments").get("drop", {}))
+
+
+def simulate(seed: int = 0, duration: float | None = None, robot=None) -> tuple[dict, dict]:
+    """(log, metrics) of one drop of the robot's own MuJoCo model (its description's, or the one
+    built from its URDF) on the plain floor."""
     import mujoco
 
-    duration = DEFAULTS["duration"] if duration is None else float(duration)
+    from ..sim.robot_mjcf import robot_mjcf
+
+    info = robots.load(robot)
+    cfg = drop_config(info)
+    duration = cfg["duration"] if duration is None else float(duration)
     if not np.isfinite(duration) or duration <= 0:
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
-    info = hume()
-    m = mujoco.MjModel.from_xml_path(str(info.mjcf))
+    m = mujoco.MjModel.from_xml_string(robot_mjcf(info))
     d = mujoco.MjData(m)
     rng = np.random.default_rng(seed)
 
-    q0 = start_state(info, DEFAULTS["drop_height"])
+    q0 = start_state(info, cfg["drop_height"])
     joints = np.asarray(info.metadata["crouched_pose"], float)
     joints = joints + rng.normal(0.0, 1e-3, size=joints.size)  # the seed perturbs the pose slightly
     d.qpos[:7] = conventions.pinocchio_to_mujoco_configuration(q0[:7].copy())
     d.qpos[7:] = joints  # MuJoCo: one entry per hinge
     mujoco.mj_forward(m, d)
     q_hold = d.qpos[7:].copy()
-    kp, kd = DEFAULTS["kp"], DEFAULTS["kd"]
+    kp, kd = cfg["kp"], cfg["kd"]
 
     steps = int(round(duration / m.opt.timestep))
-    every = max(1, int(round(1.0 / (DEFAULTS["log_rate"] * m.opt.timestep))))
+    every = max(1, int(round(1.0 / (cfg["log_rate"] * m.opt.timestep))))
     foot_sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f) for f in info.foot_frames.values()]
     log = {k: [] for k in ("time", "base_position", "base_quaternion_wxyz", "joint_position", "foot_height",
                            "joint_torque", "energy")}
@@ -123,13 +132,13 @@ def plot(arrays: dict, path: pathlib.Path) -> None:
 
 
 def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
-    log, metrics = simulate(cfg.seed, cfg.duration)
+    log, metrics = simulate(cfg.seed, cfg.duration, robot=cfg.robot)
     return Outcome(log, metrics)
 
 
 EXPERIMENT = Experiment(
-    name="drop", summary="Hume dropped onto flat ground, joints held by a PD (the plain model file)",
-    simulate=_simulate, figures=figures, default_duration=lambda v: DEFAULTS["duration"],
-    world=lambda v: {}, parameters=lambda v: dict(DEFAULTS), accepts=frozenset(), video=False,
+    name="drop", summary="the robot dropped onto flat ground, joints held by a PD (its plain model file)",
+    simulate=_simulate, figures=figures, default_duration=lambda v, robot=None: drop_config(robot)["duration"],
+    world=lambda v, robot=None: {}, parameters=lambda v, robot=None: drop_config(robot), accepts=frozenset(), video=False,
     # a point-foot biped with held joints tips over once it lands: success is a clean landing
     success=lambda m: m.get("touchdown_time_s") is not None and m["min_foot_sphere_height_m"] > 0.005)

@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import _core, config as config_mod
 from ..errors import InputError
-from ..models import hume
+from .. import robots
 from ..sim import world as world_mod
 from ..sim.progress import run_with_progress
 from .base import Experiment, Outcome, RunConfig
@@ -27,8 +27,19 @@ INTERNAL_FORCE_METHODS = ("reference", "statics", "qp")
 def check_internal_force_method(method) -> None:
     if method not in INTERNAL_FORCE_METHODS:
         raise InputError(f"--param internal_force_method must be one of {', '.join(INTERNAL_FORCE_METHODS)}, got {method!r}")
-DEFAULTS = {
-    **_CFG,
+
+
+def stand_config(robot=None) -> dict:
+    """config/experiments.toml's [stand] with the robot description's [experiments.stand] on top."""
+    return config_mod.overlay(_CFG, robots.load(robot).table("experiments").get("stand", {}))
+
+
+def defaults(robot=None) -> dict:
+    """A stand run's parameters before the run's own."""
+    return {**stand_config(robot), **RUN_DEFAULTS}
+
+
+RUN_DEFAULTS = {
     "state": "estimator",          # estimator | truth (comparison only: the controller sees the true state)
     "terrain": None,               # world override (wedge experiment)
     "feet": None,                  # explicit foot-point targets [[x,y,z],[x,y,z]] (left, right)
@@ -41,10 +52,8 @@ def make_robot(info, params, release_time):
     opt = _core.StandOptions()
     opt.urdf = str(info.urdf)
     opt.armature = info.armature
-    model = info.robot_model(tracked_frames=list(info.metadata["torso_leds"]))
-    q0 = model.neutral_configuration()
-    model.update(q0, np.zeros(model.nv))
-    opt.led_pattern = [model.frame_position(n) for n in info.metadata["torso_leds"]]
+    opt.left_foot, opt.right_foot = info.metadata["foot_frames"]["left"], info.metadata["foot_frames"]["right"]
+    opt.led_pattern = info.led_pattern()
     opt.kp, opt.ki, opt.kd = (np.asarray(params[k], dtype=float) for k in ("kp", "ki", "kd"))
     opt.internal_force = params["internal_force"]
     opt.internal_force_gain = params["internal_force_gain"]
@@ -56,6 +65,13 @@ def make_robot(info, params, release_time):
     opt.left_normal, opt.right_normal = (np.asarray(n, dtype=float) for n in params["normals"])
     opt.friction = params["friction"]
     opt.internal_force_method = params["internal_force_method"]
+    sea = info.table("world").get("sea")
+    if sea is not None:
+        opt.faults.spring_stiffness = np.asarray(sea["spring_stiffness"], dtype=float)  # the robot knows its springs
+    for key, value in info.description.get("fault_monitor", {}).items():  # the robot's FaultMonitorOptions
+        if not hasattr(opt.faults, key):
+            raise InputError(f"robot description '{info.name}' [fault_monitor]: unknown key '{key}'")
+        setattr(opt.faults, key, value)
     if params.get("ellipse"):
         e = params["ellipse"]
         opt.ellipse_ax, opt.ellipse_az, opt.ellipse_period, opt.ellipse_start = e["ax"], e["az"], e["period"], e["start"]
@@ -65,27 +81,28 @@ def make_robot(info, params, release_time):
 def start_pose(info, p):
     if p.get("feet") is not None:
         return world_mod.stance_pose(info, p["feet"][0], p["feet"][1])
-    q0 = world_mod.split_stance_pose(info, p["split"], p["com_height_offset"], p.get("foot_y", 0.1397))
+    q0 = world_mod.split_stance_pose(info, p["split"], p["com_height_offset"], p["foot_y"])
     q0[2] += info.metadata["foot_sphere_radius"] + 0.002  # sphere bottoms just above the floor
     return q0
 
 
 def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dict | None = None,
-             params: dict | None = None, quiet: bool = True, physics_reference: bool = False):
+             params: dict | None = None, quiet: bool = True, physics_reference: bool = False, robot=None):
     """Run the closed loop; returns (log dict, timing dict, fell, cfg). With `physics_reference`,
     the timing also has `physics_only_wall`: the wall time of the same world replaying the loop's
-    motor torques with no sensors, DSPs, robot software or logging (the benchmark's reference)."""
-    p = dict(DEFAULTS, **(params or {}))
+    motor torques with no sensors, DSPs, robot software or logging (the benchmark's reference).
+    `robot`: a name or description path (None: Hume)."""
+    info = robots.load(robot)
+    p = dict(defaults(info), **(params or {}))
     duration = p["duration"] if duration is None else float(duration)
     if not np.isfinite(duration) or duration <= 0:
         raise InputError(f"--duration must be a positive number of seconds, got {duration}")
-    cfg = config_mod.merge(world_mod.default_world_config(), {"planarizer": {"enabled": True}})
+    cfg = stand_world(info)
     if p.get("terrain"):
         cfg = config_mod.merge(cfg, {"terrain": p["terrain"]})
     if world:
         cfg = config_mod.merge(cfg, world)
     pushes = world_mod.validate_pushes(pushes)
-    info = hume()
     q0 = start_pose(info, p)
     if p["state"] not in ("estimator", "truth"):
         raise InputError(f"--state must be 'estimator' or 'truth', got {p['state']!r}")
@@ -174,11 +191,11 @@ def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
     from ..sim.world import LAST_WORLD
 
     state = cfg.state or "estimator"
-    params = config_mod.merge(PARAMETERS, cfg.params) if cfg.params else {}
+    params = config_mod.merge(parameters(cfg.robot), cfg.params) if cfg.params else {}
     log, timing, fell, _ = simulate(seed=cfg.seed, duration=cfg.duration, pushes=cfg.pushes, world=cfg.world,
-                                    params={**params, "state": state}, quiet=quiet)
+                                    params={**params, "state": state}, quiet=quiet, robot=cfg.robot)
     metrics = dict(experiment="stand", seed=cfg.seed, state_source=state,
-                   **metrics_from_log(log, timing, fell, DEFAULTS["support_time"]))
+                   **metrics_from_log(log, timing, fell, stand_config(cfg.robot)["support_time"]))
     metrics["truth_used_by_robot"] = state == "truth"
     if state == "truth":
         metrics["note"] = "COMPARISON RUN: the controller used the simulator's true state, not the estimator"
@@ -186,12 +203,19 @@ def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
 
 
-def world(variant=None) -> dict:
-    return config_mod.merge(world_mod.default_world_config(), {"planarizer": {"enabled": True}})
+def stand_world(robot=None) -> dict:
+    """The robot's world with the planarizer (the paper's stand, Sec. VI-A)."""
+    return config_mod.merge(world_mod.default_world_config(robot), {"planarizer": {"enabled": True}})
 
 
-# the parameters a run may override (--param KEY=VALUE): config/experiments.toml [stand]
-PARAMETERS = {k: v for k, v in _CFG.items() if k not in ("duration", "support_time")}
+def world(variant=None, robot=None) -> dict:
+    return stand_world(robot)
+
+
+def parameters(robot=None) -> dict:
+    """The parameters a run may override (--param KEY=VALUE): [stand] of config/experiments.toml
+    and of the robot description's [experiments]."""
+    return {k: v for k, v in stand_config(robot).items() if k not in ("duration", "support_time")}
 
 
 def figures(log, metrics, folder) -> None:
@@ -200,7 +224,7 @@ def figures(log, metrics, folder) -> None:
 
 def start_feet(params: dict) -> list:
     """(x, y) of the start foot points of a split stance (left ahead)."""
-    split, foot_y = params["split"], params.get("foot_y", 0.1397)
+    split, foot_y = params["split"], params["foot_y"]
     return [(split / 2, foot_y), (-split / 2, -foot_y)]
 
 
@@ -209,15 +233,16 @@ def _check(cfg: RunConfig) -> None:
     from ..sim import terrain as terrain_mod
 
     if cfg.world.get("terrain") or cfg.params:
-        p = config_mod.merge(PARAMETERS, cfg.params) if cfg.params else PARAMETERS
+        base = parameters(cfg.robot)
+        p = config_mod.merge(base, cfg.params) if cfg.params else base
         check_internal_force_method(p["internal_force_method"])
         terrain_mod.check_level_start(EXPERIMENT.effective_terrain(cfg), start_feet(p), "stand", cfg.seed)
 
 
 EXPERIMENT = Experiment(
     name="stand", summary="dual-support WBOSC on the planarizer in a split stance, internal force between the feet",
-    simulate=_simulate, figures=figures, default_duration=lambda v: DEFAULTS["duration"], world=world,
-    parameters=lambda v: dict(PARAMETERS), check=_check)
+    simulate=_simulate, figures=figures, default_duration=lambda v, robot=None: stand_config(robot)["duration"],
+    world=world, parameters=lambda v, robot=None: parameters(robot), check=_check)
 
 
 def plot(log, path):

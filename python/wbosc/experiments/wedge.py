@@ -24,15 +24,26 @@ import numpy as np
 
 from ..errors import InputError
 from ..sim import world as world_mod
-from ..models import hume
+from .. import robots
 from . import stand
 from .base import Experiment, Outcome, RunConfig
 
 from .. import config as config_mod
 
 _CFG = config_mod.load("experiments")["wedge"]
-PAPER_INTERNAL_FORCE = _CFG["internal_force"]  # N (Sec. VI-B)
 FEEDBACK_GAIN = _CFG["feedback_gain"]
+
+
+def wedge_config(robot=None) -> dict:
+    """config/experiments.toml's [wedge] with the robot description's [experiments.wedge] on top
+    (internal_force, half_split, foot_y: the robot's own; a robot without that table cannot stand
+    on the wedges)."""
+    info = robots.load(robot)
+    own = info.table("experiments").get("wedge")
+    if own is None:
+        raise InputError(f"the wedge experiment needs the robot description's [experiments.wedge] table "
+                         f"(internal_force, half_split, foot_y); robot '{info.name}' has none")
+    return config_mod.overlay(_CFG, own)
 
 VARIANTS = {
     "hold": dict(angle=45.0, feedback=True),
@@ -47,9 +58,13 @@ VARIANTS = {
 DEFAULT_DURATION = {"hold": 5.0, "ellipse": 8.0, "impedance": 6.0, "ff20": 5.0, "fb20": 5.0, "ff45": 5.0}
 
 
-def wedge_geometry(info, angle_deg: float, half_split: float = _CFG["half_split"], foot_y: float = _CFG["foot_y"],
+def wedge_geometry(info, angle_deg: float, half_split: float | None = None, foot_y: float | None = None,
                    clearance=0.002):
-    """Foot-point targets on the two panels and the panels' normals (into the robot)."""
+    """Foot-point targets on the two panels and the panels' normals (into the robot); half_split
+    and foot_y default to the robot's [experiments.wedge] values."""
+    wc = wedge_config(info)
+    half_split = wc["half_split"] if half_split is None else half_split
+    foot_y = wc["foot_y"] if foot_y is None else foot_y
     th = math.radians(angle_deg)
     r = info.metadata["foot_sphere_radius"] + clearance
     n_front = np.array([-math.sin(th), 0.0, math.cos(th)])
@@ -69,12 +84,12 @@ def params_for(variant: str, info) -> tuple[dict, list]:
         "feet": feet,
         "normals": normals,
         "friction": 0.8,
-        "internal_force": PAPER_INTERNAL_FORCE,
-        "internal_force_method": stand.DEFAULTS["internal_force_method"],
+        "internal_force": wedge_config(info)["internal_force"],
+        "internal_force_method": stand.stand_config(info)["internal_force_method"],
         "internal_force_feedback": v["feedback"],
         "internal_force_gain": FEEDBACK_GAIN if v["feedback"] else 0.0,
-        "kp": v.get("kp", [100.0, 270.0, 200.0, 210.0]),
-        "kd": v.get("kd", [20.0, 10.0, 15.0, 10.0]),
+        "kp": v.get("kp", stand.stand_config(info)["kp"]),
+        "kd": v.get("kd", stand.stand_config(info)["kd"]),
         "ellipse": v.get("ellipse"),
     }
     return params, list(v.get("pushes", []))
@@ -124,23 +139,23 @@ def wedge_metrics(log, timing, fell, support_time):
 
 
 def simulate(variant: str = "hold", seed: int = 0, duration: float | None = None, world=None, state="estimator",
-             quiet: bool = True, overrides: dict | None = None):
-    info = hume()
+             quiet: bool = True, overrides: dict | None = None, robot=None):
+    info = robots.load(robot)
     params, pushes = params_for(variant, info)
     if overrides:
-        params.update(config_mod.merge(parameters(variant), overrides))
+        params.update(config_mod.merge(parameters(variant, info), overrides))
     params["state"] = state
     duration = DEFAULT_DURATION[variant] if duration is None else duration
     log, timing, fell, cfg = stand.simulate(seed=seed, duration=duration, pushes=pushes, world=world, params=params,
-                                            quiet=quiet)
+                                            quiet=quiet, robot=info)
     log["true_internal_force"] = true_internal_force(log)
     return log, timing, fell, pushes
 
 
-def parameters(variant: str | None = None) -> dict:
+def parameters(variant: str | None = None, robot=None) -> dict:
     """What a run may override (--param KEY=VALUE): the internal force, its method (reference, statics, qp)
     and its feedback, the task gains."""
-    p, _ = params_for(variant or "hold", hume())
+    p, _ = params_for(variant or "hold", robots.load(robot))
     return {k: p[k] for k in ("internal_force", "internal_force_method", "internal_force_feedback", "internal_force_gain",
                               "friction", "kp", "kd")}
 
@@ -150,20 +165,21 @@ def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
 
     state = cfg.state or "estimator"
     log, timing, fell, pushes = simulate(cfg.variant, cfg.seed, cfg.duration, cfg.world, state, quiet=quiet,
-                                         overrides=cfg.params)
-    eff = parameters(cfg.variant) if not cfg.params else config_mod.merge(parameters(cfg.variant), cfg.params)
+                                         overrides=cfg.params, robot=cfg.robot)
+    base = parameters(cfg.variant, cfg.robot)
+    eff = base if not cfg.params else config_mod.merge(base, cfg.params)
     metrics = dict(experiment="wedge", variant=cfg.variant, seed=cfg.seed, state_source=state,
                    angle_deg=VARIANTS[cfg.variant]["angle"], internal_force_feedback=eff["internal_force_feedback"],
                    internal_force_gain=eff["internal_force_gain"] if eff["internal_force_feedback"] else 0.0,
-                   **wedge_metrics(log, timing, fell, stand.DEFAULTS["support_time"]))
+                   **wedge_metrics(log, timing, fell, stand.stand_config(cfg.robot)["support_time"]))
     metrics["truth_used_by_robot"] = state == "truth"
     metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
 
 
-def world(variant: str | None = None) -> dict:
+def world(variant: str | None = None, robot=None) -> dict:
     v = VARIANTS[variant or "hold"]
-    return config_mod.merge(stand.world(), {"terrain": {"type": "wedges", "wedge_angle_deg": v["angle"]}})
+    return config_mod.merge(stand.world(None, robot), {"terrain": {"type": "wedges", "wedge_angle_deg": v["angle"]}})
 
 
 def figures(log, metrics, folder) -> None:
@@ -173,8 +189,10 @@ def figures(log, metrics, folder) -> None:
 
 
 def _check(cfg: RunConfig) -> None:
-    """The feet start on the variant's own panels (wedge_geometry): the terrain's shape stays the variant's."""
-    own = world(cfg.variant)["terrain"]
+    """The robot can stand on the wedges (its description has [experiments.wedge]), and the feet start
+    on the variant's own panels (wedge_geometry): the terrain's shape stays the variant's."""
+    wedge_config(cfg.robot)
+    own = world(cfg.variant, cfg.robot)["terrain"]
     given = cfg.world.get("terrain") or {}
     for key in ("type", "wedge_angle_deg", "wedge_gap"):
         if key in given and given[key] != own.get(key, 0.0):
@@ -187,7 +205,7 @@ def _check(cfg: RunConfig) -> None:
 
 EXPERIMENT = Experiment(
     name="wedge", summary="balancing on two 20-45 degree panels with internal force control (Sec. VI-B, Figs. 8-9)",
-    simulate=_simulate, figures=figures, default_duration=lambda v: DEFAULT_DURATION[v], world=world,
+    simulate=_simulate, figures=figures, default_duration=lambda v, robot=None: DEFAULT_DURATION[v], world=world,
     parameters=parameters, variants=tuple(VARIANTS), accepts=frozenset({"world", "state", "params"}), check=_check)
 
 

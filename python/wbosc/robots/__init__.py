@@ -26,7 +26,7 @@ DEFAULT = "hume"
 # the tables a description may have (anything else is refused by name); the controller's tables
 # mirror the C++ option groups (experiments/balance.py, ROBOT_TABLES)
 TOP_KEYS = {"name", "summary", "source", "model", "feet", "actuators", "world", "experiments", "gains", "estimator",
-            "timing", "planner", "replanning", "foot_choice", "dcm", "swing", "terrain_perception"}
+            "timing", "planner", "replanning", "foot_choice", "dcm", "swing", "terrain_perception", "fault_monitor"}
 MODEL_KEYS = {"urdf", "mjcf", "joints", "base_frame", "imu_frame", "imu_position", "leds", "led_positions",
               "armature", "effort_limit", "crouched_pose"}
 FEET_KEYS = {"left", "right", "radius"}
@@ -71,6 +71,17 @@ def resolve_file(ref: str, base: pathlib.Path, what: str) -> pathlib.Path:
     if not path.is_file():
         raise InputError(f"{what} '{ref}' does not exist ({path})")
     return path
+
+
+def load_description_text(spec) -> dict:
+    """A description's parsed TOML without loading its model (listing robots whose packages may be
+    missing)."""
+    path = description_path(spec)
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"robot description '{path}' is not valid TOML: {e}") from None
 
 
 _CACHE: dict = {}  # (path, mtime_ns, size) -> ModelInfo

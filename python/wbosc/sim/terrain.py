@@ -252,7 +252,7 @@ def height_map(t: dict, seed: int = 0, perceived: bool = True):
 
 
 # ---------------------------------------------------------------- geometry as MuJoCo geoms
-def add_geoms(root: ET.Element, t: dict, mu: float, seed: int) -> None:
+def add_geoms(root: ET.Element, t: dict, mu: float, seed: int, foot_geoms) -> None:
     """Add the terrain's geoms to the MJCF `root` (the floor plane exists; its friction is set).
     A contact's friction is the terrain's: MuJoCo takes the larger of the two geoms' coefficients,
     so the feet's are set to zero (with the feet's 1.0 of the robot model, a terrain friction
@@ -263,7 +263,7 @@ def add_geoms(root: ET.Element, t: dict, mu: float, seed: int) -> None:
     friction = f"{_f(mu)} 0.005 0.0001"
     floor.set("friction", friction)
     for geom in root.iter("geom"):
-        if geom.get("name", "").endswith("foot_sphere"):
+        if geom.get("name", "") in foot_geoms:
             geom.set("friction", "0 0 0")
     common = dict(friction=friction, contype="1", conaffinity="1")
     kind = t["type"]

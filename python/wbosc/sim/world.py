@@ -7,29 +7,40 @@ import numpy as np
 
 from .. import _core, config as config_mod, conventions
 from ..errors import InputError
-from ..models import hume
 from . import terrain as terrain_mod
 from .world_model import build_world_xml
 
 
-def default_world_config() -> dict:
-    return config_mod.load("world")
+def default_world_config(robot=None) -> dict:
+    """config/world.toml with the robot's own values on top (its description's [world] table: its
+    actuators, and whatever of this world it sets otherwise). `robot`: a ModelInfo, a robot name
+    or description path (None: the default robot, Hume)."""
+    from .. import robots
+
+    info = robot if hasattr(robot, "description") else robots.load(robot)
+    return config_mod.overlay(config_mod.load("world"), info.table("world"))
 
 
 def validate_world_config(cfg: dict) -> None:
     """Physical sanity, before anything runs (the C++ side checks rates and delays again)."""
-    sea = cfg["sea"]
-    lengths = {key: len(v) for key, v in sea.items()}
-    if len(set(lengths.values())) != 1:
-        raise InputError(f"sea: every list needs one value per joint, got lengths {lengths}")
-    for key in ("spring_stiffness", "rotor_inertia"):
-        if any(not (x > 0) for x in sea[key]):
-            raise InputError(f"sea.{key} must be positive for every joint, got {sea[key]}")
-    for key in ("rotor_damping", "rotor_friction", "spring_damping"):
-        if any(not (x >= 0) for x in sea[key]):
-            raise InputError(f"sea.{key} must be >= 0 for every joint, got {sea[key]}")
-    if any(not (x > 0) for x in sea["motor_torque_limit"]):
-        raise InputError("sea.motor_torque_limit must be positive")
+    if ("sea" in cfg) == ("direct_drive" in cfg):
+        raise InputError("the world needs the robot's actuators: exactly one of [sea] (series elastic) and "
+                         "[direct_drive] (from the robot description's [world] table)")
+    if "sea" in cfg:
+        sea = cfg["sea"]
+        lengths = {key: len(v) for key, v in sea.items()}
+        if len(set(lengths.values())) != 1:
+            raise InputError(f"sea: every list needs one value per joint, got lengths {lengths}")
+        for key in ("spring_stiffness", "rotor_inertia"):
+            if any(not (x > 0) for x in sea[key]):
+                raise InputError(f"sea.{key} must be positive for every joint, got {sea[key]}")
+        for key in ("rotor_damping", "rotor_friction", "spring_damping"):
+            if any(not (x >= 0) for x in sea[key]):
+                raise InputError(f"sea.{key} must be >= 0 for every joint, got {sea[key]}")
+        if any(not (x > 0) for x in sea["motor_torque_limit"]):
+            raise InputError("sea.motor_torque_limit must be positive")
+    else:
+        validate_direct_drive(cfg["direct_drive"])
     if not cfg["physics"]["timestep"] > 0:
         raise InputError("physics.timestep must be positive")
     if not cfg["physics"]["friction"] > 0:
@@ -59,6 +70,33 @@ def validate_world_config(cfg: dict) -> None:
         raise InputError(f"model_error.torso_com_offset must be 3 finite values within 0.2 m, got {off}")
     if "faults" in cfg:  # (configurations saved before [faults] existed have none: no faults)
         validate_faults(cfg["faults"])
+
+
+DIRECT_DRIVE_KEYS = ("torque_limit", "time_constant", "joint_damping", "joint_friction")
+
+
+def validate_direct_drive(dd: dict, joints: int | None = None) -> None:
+    """[direct_drive]: motors geared to the joints without springs (docs/robots.md). torque_limit
+    (N m at the joint) and joint_damping (N m s/rad), joint_friction (N m) per joint, time_constant
+    (s) of the current loop's lag."""
+    extra = sorted(set(dd) - set(DIRECT_DRIVE_KEYS))
+    if extra:
+        raise InputError(f"direct_drive: unknown key '{extra[0]}' (known: {', '.join(DIRECT_DRIVE_KEYS)})")
+    for key in DIRECT_DRIVE_KEYS:
+        if key not in dd:
+            raise InputError(f"direct_drive.{key} is missing")
+    n = len(dd["torque_limit"])
+    for key in ("torque_limit", "joint_damping", "joint_friction"):
+        v = dd[key]
+        if not isinstance(v, list) or len(v) != (joints or n):
+            raise InputError(f"direct_drive.{key} needs one value per joint ({joints or n}), got {v!r}")
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v):
+            raise InputError(f"direct_drive.{key} must hold finite numbers, got {v}")
+        if any(not (x > 0) if key == "torque_limit" else x < 0 for x in v):
+            raise InputError(f"direct_drive.{key} must be {'positive' if key == 'torque_limit' else '>= 0'} for every joint, got {v}")
+    tc = dd["time_constant"]
+    if isinstance(tc, bool) or not isinstance(tc, (int, float)) or not (math.isfinite(tc) and 0 <= tc < 1):
+        raise InputError(f"direct_drive.time_constant must be in [0, 1) s, got {tc!r}")
 
 
 FAULT_CHOICES = {("gyro", "mode"): ("spike", "saturate"), ("gyro", "axis"): ("x", "y", "z"),
@@ -114,16 +152,10 @@ def sea_parameters(cfg: dict) -> list:
     return [_core.SeaParameters(*(float(sea[k][j]) for k in keys)) for j in range(len(sea["spring_stiffness"]))]
 
 
-def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0) -> _core.SimConfig:
-    sc = _core.SimConfig()
-    sc.joints = list(info.metadata["actuated_joints"])
-    sc.leds = list(info.metadata["torso_leds"])
-    sc.feet = ["lfoot", "rfoot"]
-    sc.foot_geoms = ["lfoot_sphere", "rfoot_sphere"]
+def _sea_config(sc, cfg: dict) -> None:
+    """The SEA mechanics and the joint torque controllers (DSPs) from [sea] and [torque_control]."""
     sc.seas = sea_parameters(cfg)
-    lat, tc, s = cfg["latency"], cfg["torque_control"], cfg["sensors"]
-    sc.servo_period = lat["servo_period"]
-    sc.link_delay = lat["link_delay"]
+    tc = cfg["torque_control"]
     sc.torque_rate = tc["rate"]
     ff = tc["feedforward"]
     damping = {}
@@ -137,6 +169,29 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
                        for kp, ki, kd in zip(tc["stance_kp"], tc["stance_ki"], tc["kd_motor"])]
     sc.swing_gains = [_core.JointTorqueGains(kp, ki, kd, tc["integral_limit"], ff, damping["swing_deflection_damping"])
                       for kp, ki, kd in zip(tc["swing_kp"], tc["swing_ki"], tc.get("swing_kd_motor", tc["kd_motor"]))]
+
+
+def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0) -> _core.SimConfig:
+    sc = _core.SimConfig()
+    meta = info.metadata
+    sc.joints = list(meta["actuated_joints"])
+    sc.leds = list(meta["torso_leds"])
+    sc.feet = [meta["foot_frames"]["left"], meta["foot_frames"]["right"]]
+    sc.foot_geoms = [f"{f}_sphere" for f in sc.feet]
+    sc.torso = meta["base_frame"]
+    lat, s = cfg["latency"], cfg["sensors"]
+    sc.servo_period = lat["servo_period"]
+    sc.link_delay = lat["link_delay"]
+    body = cfg.get("body", {})
+    if body:
+        sc.fall_height = body["fall_height"]
+        sc.support_stiffness, sc.support_damping = body["support_stiffness"], body["support_damping"]
+        sc.support_rot_stiffness, sc.support_rot_damping = body["support_rot_stiffness"], body["support_rot_damping"]
+    if "sea" in cfg:
+        _sea_config(sc, cfg)
+    else:
+        dd = cfg["direct_drive"]
+        sc.direct_drives = [_core.DirectDriveParameters(float(lim), float(dd["time_constant"])) for lim in dd["torque_limit"]]
     sens = _core.SensorConfig()
     je, me, st, imu, mc, ct = (s["joint_encoder"], s["motor_encoder"], s["spring_torque"], s["imu"], s["mocap"],
                                s["contact"])
@@ -166,7 +221,8 @@ def stance_pose(info, left_foot, right_foot, base_xy=(0.0, 0.0), base_height=Non
     joints = np.asarray(info.metadata["crouched_pose"], dtype=float)  # one position per joint
     q = model.with_joint_positions(model.neutral_configuration(), joints)
     q[0], q[1], q[2] = base_xy[0], base_xy[1], 0.8 if base_height is None else base_height
-    targets = {"lfoot": np.asarray(left_foot, float), "rfoot": np.asarray(right_foot, float)}
+    feet = info.metadata["foot_frames"]
+    targets = {feet["left"]: np.asarray(left_foot, float), feet["right"]: np.asarray(right_foot, float)}
     cols = slice(6, None) if base_height is not None else np.r_[2, 6:model.nv]
     for _ in range(60):
         model.update(q, np.zeros(model.nv))
@@ -186,7 +242,7 @@ def stance_pose(info, left_foot, right_foot, base_xy=(0.0, 0.0), base_height=Non
     return q
 
 
-def split_stance_pose(info, split: float, com_height_offset: float = 0.0, foot_y: float = 0.1397):
+def split_stance_pose(info, split: float, com_height_offset: float, foot_y: float):
     """Left foot `split` m ahead of the right on flat ground."""
     q = stance_pose(info, [split / 2, foot_y, 0.0], [-split / 2, -foot_y, 0.0])
     q[2] += com_height_offset
@@ -219,8 +275,11 @@ def initial_mujoco_state(world_xml: str, info, q_pin: np.ndarray, planarizer: bo
 
 
 def world_xml_for(cfg: dict, info, q_pin: np.ndarray, seed: int = 0) -> str:
-    return build_world_xml(str(info.mjcf), list(info.metadata["actuated_joints"]), cfg,
-                           start_base_height=float(q_pin[2]), seed=seed)
+    """The world's MJCF: the robot's own MuJoCo model where its description names one, else the
+    model built from its URDF and description (sim/robot_mjcf.py)."""
+    from .robot_mjcf import robot_mjcf
+
+    return build_world_xml(robot_mjcf(info, cfg), info, cfg, start_base_height=float(q_pin[2]), seed=seed)
 
 
 def perceived_height_map(cfg: dict, seed: int = 0):
@@ -272,6 +331,7 @@ def make_simulation(cfg: dict, info, q0: np.ndarray, seed: int = 0, pushes=(), s
     sim.set_state(qpos, qvel)
     LAST_WORLD["xml"] = xml
     LAST_WORLD["config"] = cfg
+    LAST_WORLD["joints"] = list(info.metadata["actuated_joints"])
     LAST_WORLD["simulation"] = sim
     return sim
 
@@ -292,7 +352,7 @@ def _where(name: str, index: int):
         return ("left", "right")[index] if index < 2 else str(index)
     if name.startswith("gyro"):
         return "xyz"[index] if index < 3 else str(index)
-    joints = list(hume().metadata["actuated_joints"])
+    joints = LAST_WORLD.get("joints", [])
     return joints[index] if index < len(joints) else str(index)
 
 

@@ -1,11 +1,12 @@
 """Build the world's MuJoCo model (MJCF text) from the robot's MJCF and a world configuration.
 
-Adds to ``models/hume/hume.xml``: the terrain, the planarizer with its sliding linkage, IMU and
-contact sensors, and the physics timestep. The series elastic actuators are not MuJoCo bodies:
-the world integrates each rotor behind its spring itself (``SeriesElasticActuator``, C++) and
-drives the link through ``qfrc_applied``. The reflected rotor inertia, which the controller's
-model carries as armature, is therefore removed from the link joints here: it sits behind the
-spring.
+Adds to the robot's MJCF (its own, e.g. ``models/hume/hume.xml``, or the one built from its URDF,
+sim/robot_mjcf.py): the terrain, the planarizer with its sliding linkage, IMU and contact sensors,
+and the physics timestep. Series elastic actuators are not MuJoCo bodies: the world integrates
+each rotor behind its spring itself (``SeriesElasticActuator``, C++) and drives the link through
+``qfrc_applied``. The reflected rotor inertia, which the controller's model carries as armature,
+is therefore removed from the link joints of an SEA robot: it sits behind the spring. A
+direct-drive robot's rotor is geared rigidly to its joint: the armature stays.
 """
 from __future__ import annotations
 
@@ -25,10 +26,13 @@ def _vec(v) -> str:
     return " ".join(_f(x) for x in v)
 
 
-def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_base_height: float = 1.0,
-                    seed: int = 0) -> str:
-    root = ET.parse(robot_xml_path).getroot()
-    physics, terrain, sea, planar = cfg["physics"], cfg["terrain"], cfg["sea"], cfg["planarizer"]
+def build_world_xml(robot_xml: str, info, cfg: dict, start_base_height: float = 1.0, seed: int = 0) -> str:
+    """The world's MJCF text from the robot's MJCF text `robot_xml` and its ModelInfo `info`."""
+    root = ET.fromstring(robot_xml)
+    joints = list(info.metadata["actuated_joints"])
+    base = info.metadata["base_frame"]
+    feet = [info.metadata["foot_frames"]["left"], info.metadata["foot_frames"]["right"]]
+    physics, terrain, planar = cfg["physics"], cfg["terrain"], cfg["planarizer"]
     option = root.find("option")
     option.set("timestep", _f(physics["timestep"]))
     # Elliptic friction cones with impratio 10 make MuJoCo's soft friction stiff: with the
@@ -42,10 +46,12 @@ def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_bas
     parent_of = {c.get("name"): p for p in root.iter("body") for c in p.findall("body")}
 
     # ---- terrain (sim/terrain.py: the same description gives the robot's height map)
-    terrain_mod.add_geoms(root, terrain, physics["friction"], seed)
+    terrain_mod.add_geoms(root, terrain, physics["friction"], seed, foot_geoms=[f"{f}_sphere" for f in feet])
 
     # ---- base: free joint, or the planarizer (x, z slides carrying the linkage mass; pitch; flexible roll)
-    torso = bodies["torso"]
+    if base not in bodies:
+        raise InputError(f"the robot's MuJoCo model has no body '{base}' (its base_frame)")
+    torso = bodies[base]
     torso.set("pos", f"0 0 {_f(start_base_height)}")
     if planar["enabled"]:
         free = torso.find("freejoint")
@@ -88,12 +94,13 @@ def build_world_xml(robot_xml_path: str, joints: list[str], cfg: dict, start_bas
         joint = next((j for j in root.iter("joint") if j.get("name") == jname), None)
         if joint is None:
             raise InputError(f"the robot model has no joint named '{jname}'")
-        joint.set("armature", "0")
+        if "sea" in cfg:
+            joint.set("armature", "0")
 
     # ---- sensors the world samples (noise, rates and delays are added by the C++ sensor models)
     sensor = ET.SubElement(root, "sensor")
     ET.SubElement(sensor, "gyro", name="imu_gyro", site="imu")
     ET.SubElement(sensor, "accelerometer", name="imu_accel", site="imu")
-    for foot in ("lfoot", "rfoot"):
+    for foot in feet:
         ET.SubElement(sensor, "touch", name=f"touch_{foot}", site=foot)
     return ET.tostring(root, encoding="unicode")

@@ -1,0 +1,169 @@
+"""Robot descriptions (python/wbosc/robots/, docs/robots.md): the shipped ones load, a bad one is
+refused by name (exit 2, one line), and `--robot` reaches every command that takes it."""
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import wbosc
+from wbosc import robots
+from wbosc.errors import InputError
+from wbosc.models import example_robot_data_dir
+
+HAVE_ERD = example_robot_data_dir() is not None
+needs_erd = pytest.mark.skipif(not HAVE_ERD, reason="Bolt's URDF comes from example-robot-data (wbosc[robots])")
+
+
+def wbosc_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "wbosc.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_shipped_descriptions():
+    assert {"hume", "bolt"} <= set(robots.shipped())
+    hume = robots.load("hume")
+    assert hume.metadata["foot_frames"] == {"left": "lfoot", "right": "rfoot"}
+    assert hume.mjcf is not None and hume.description["actuators"]["type"] == "sea"
+    assert "sea" in hume.table("world") and "torque_control" in hume.table("world")
+    # the led pattern from the URDF's LED frames, in the base frame
+    leds = hume.led_pattern()
+    assert len(leds) == 7 and all(np.isfinite(p).all() for p in leds)
+
+
+@needs_erd
+def test_bolt_description():
+    bolt = robots.load("bolt")
+    model = bolt.robot_model()
+    assert model.actuated_joint_names == bolt.metadata["actuated_joints"]
+    assert abs(model.total_mass - 1.25387789) < 1e-6
+    assert bolt.mjcf is None  # its world is built from the URDF
+    assert bolt.description["actuators"]["type"] == "direct"
+    assert np.allclose(model.armature, 4.5e-6 * 81)
+    assert len(bolt.led_pattern()) == 6
+
+
+def _description(tmp_path, text: str) -> pathlib.Path:
+    """Hume's description with `text` replacing/adding lines (a TOML snippet appended or a
+    substitution 'old=>new')."""
+    base = (robots.ROBOTS_DIR / "hume.toml").read_text()
+    for sub in text.split("\n||\n"):
+        if "=>" in sub:
+            old, new = sub.split("=>", 1)
+            assert old in base, old
+            base = base.replace(old, new, 1)
+        else:
+            base += "\n" + sub + "\n"
+    p = tmp_path / "robot.toml"
+    p.write_text(base)
+    return p
+
+
+BAD = {
+    "unknown foot frame": ('left = "lfoot"=>left = "lfoot_x"', "[feet] left: the URDF has no frame 'lfoot_x'"),
+    "unknown led frame": ('"led_torso_6"]=>"led_torso_9"]', "the URDF has no frame 'led_torso_9'"),
+    "joint missing": ('"r_knee"]\nbase_frame=>"r_kneeX"]\nbase_frame', "the URDF has no actuated joint 'r_kneeX'"),
+    "joints out of order": ('joints = ["l_abduction", "l_hip", "l_knee", "r_abduction", "r_hip", "r_knee"]=>'
+                            'joints = ["l_hip", "l_abduction", "l_knee", "r_abduction", "r_hip", "r_knee"]',
+                            "joints must be in the model's order"),
+    "armature too short": ("armature = [0.1357, 0.0873, 0.0873, 0.1357, 0.0873, 0.0873]=>armature = [0.1357]",
+                           "armature needs one value per joint (6), got 1"),
+    "infinite limit": ("effort_limit = [50.0,=>effort_limit = [inf,", "effort_limit must hold finite positive numbers"),
+    "unknown table": ("[nonsense]\nx = 1", "unknown key 'nonsense'"),
+    "unknown model key": ("urdf = \"wbosc:=>urdff = \"wbosc:", "unknown key 'urdff'"),
+    "actuator type": ('type = "sea"=>type = "hydraulic"', "[actuators] type must be one of sea, direct"),
+    "radius": ("radius = 0.01=>radius = -0.01", "[feet] radius must be a contact sphere radius"),
+    "urdf missing": ('urdf = "wbosc:models/hume/hume.urdf"=>urdf = "nowhere.urdf"', "does not exist"),
+    "unknown package": ('urdf = "wbosc:models/hume/hume.urdf"=>urdf = "nopkg:robots/x.urdf"', "unknown package 'nopkg'"),
+    "unknown controller key": ("[timing]\n=>[timing]\nlifting_typo = 0.1\n", "[timing]: unknown key 'lifting_typo'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_description_refused_by_name(tmp_path, case):
+    edit, message = BAD[case]
+    path = _description(tmp_path, edit)
+    with pytest.raises(InputError) as e:
+        robots.load(str(path))
+        # the stepping tables are checked where the walker is configured
+        from wbosc.experiments import balance
+
+        balance.configured_options(robots.load(str(path)).description)
+    assert message in str(e.value)
+
+
+def test_bad_description_cli_exit_2(tmp_path):
+    path = _description(tmp_path, 'left = "lfoot"=>left = "nofoot"')
+    out = tmp_path / "run"
+    r = wbosc_cli("run", "balance", "--robot", str(path), "--duration", "1", "--out", str(out), "--quiet")
+    assert r.returncode == 2
+    assert len(r.stderr.strip().splitlines()) == 1 and "nofoot" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()  # nothing half-written
+    r = wbosc_cli("run", "balance", "--robot", "nosuchrobot", "--out", str(out))
+    assert r.returncode == 2 and "nosuchrobot" in r.stderr and "hume" in r.stderr
+
+
+def test_a_description_elsewhere_loads(tmp_path):
+    """A copy of Hume's description outside the package, its URDF named by path: the same robot."""
+    text = (robots.ROBOTS_DIR / "hume.toml").read_text()
+    text = text.replace('"wbosc:models/hume/hume.urdf"', f'"{robots.PACKAGE_DIR / "models/hume/hume.urdf"}"')
+    (tmp_path / "mine.toml").write_text(text)
+    info = robots.load(str(tmp_path / "mine.toml"))
+    assert info.metadata["actuated_joints"] == robots.load("hume").metadata["actuated_joints"]
+
+
+def test_missing_package_says_what_to_install(monkeypatch):
+    """Without example-robot-data, Bolt is refused in one line naming what to install."""
+    monkeypatch.setitem(robots._PACKAGE_ROOTS, "example-robot-data", lambda: None)
+    robots._CACHE.clear()
+    with pytest.raises(InputError) as e:
+        robots.load("bolt")
+    assert "pip install 'wbosc[robots]'" in str(e.value)
+    robots._CACHE.clear()
+
+
+def test_config_show_and_info_take_robot():
+    r = wbosc_cli("config", "show", "balance", "--robot", "hume")
+    assert r.returncode == 0 and "[world.sea]" in r.stdout
+    r = wbosc_cli("info", "--robot", "hume")
+    assert r.returncode == 0 and "l_abduction" in r.stdout
+
+
+@needs_erd
+def test_bolt_on_the_command_line():
+    r = wbosc_cli("config", "show", "balance", "--robot", "bolt")
+    assert r.returncode == 0, r.stderr
+    assert "[world.direct_drive]" in r.stdout and "[world.sea]" not in r.stdout
+    r = wbosc_cli("info", "bolt")
+    assert r.returncode == 0 and "FL_HAA" in r.stdout
+    r = wbosc_cli("plan", "--robot", "bolt")
+    assert r.returncode == 0 and "UNSTABLE" not in r.stdout and "bolt x" in r.stdout and "bolt y" in r.stdout
+    # the wedge needs its panels within the robot's reach: Bolt has no [experiments.wedge]
+    r = wbosc_cli("run", "wedge", "--robot", "bolt", "--duration", "1", "--out", "/tmp/never-written")
+    assert r.returncode == 2 and "[experiments.wedge]" in r.stderr
+
+
+def test_campaign_spec_takes_robot(tmp_path):
+    from wbosc.campaign.spec import Spec
+
+    spec = Spec.from_dict({"campaign": {"name": "t", "experiment": "balance", "robot": "hume", "runs": 2}})
+    assert spec.run_config(0).robot == "hume"
+    with pytest.raises(InputError):
+        Spec.from_dict({"campaign": {"name": "t", "experiment": "balance", "robot": "nosuch", "runs": 2}})
+
+
+@needs_erd
+@pytest.mark.parametrize("variant", ["ideal", "realistic"])
+def test_bolt_steps_without_a_fall(variant):
+    """Bolt balances by stepping with the same stack (its description only): 4 s from release,
+    about 16 steps, upright (the realistic world: its sensors' noise, the link latency, its torque
+    limits)."""
+    from wbosc import experiments
+
+    cfg, out = experiments.execute(experiments.RunConfig("balance", variant=variant, robot="bolt", duration=4.0, seed=1))
+    m = out.metrics
+    assert m["robot"] == "bolt" and not m["fell"] and not m["safe_state"], m
+    assert m["steps"] >= 12 and m["max_orientation_error_rad"] < 0.05 and m["max_com_height_error_m"] < 0.01
+    # it stepped on Bolt's feet, in Bolt's world (direct drives: no SEA log of a spring)
+    assert abs(out.log["com_position"][0, 2] - 0.339) < 0.01
+    assert "direct_drive" in out.world and "sea" not in out.world
