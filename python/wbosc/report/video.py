@@ -25,9 +25,15 @@ def render(world_xml: str, log: dict, path: pathlib.Path, fps: int = 25, max_sec
     except Exception as e:  # no GL on this machine: say so, write no video
         print(f"wbosc: video skipped ({e})")
         return None
+    # the robot's base: the body of its free joint (or of the planarizer's pitch hinge)
+    joints = [m.joint(i).name for i in range(m.njnt)]
+    torso = int(m.jnt_bodyid[m.joint("base" if "base" in joints else "planar_pitch").id])
+    # framed for the robot's size: Hume's 2.6 m and 0.6 m for its 0.84 m start height, scaled
+    d.qpos[:] = qpos[idx[0]]
+    mujoco.mj_forward(m, d)
+    size = float(np.clip(d.xpos[torso][2] / 0.84, 0.1, 10.0))
     cam = mujoco.MjvCamera()
-    cam.distance, cam.elevation, cam.azimuth = 2.6, -15.0, 135.0
-    torso = m.body("torso").id
+    cam.distance, cam.elevation, cam.azimuth = 2.6 * size, -15.0, 135.0
     touchdowns = np.unique(log["robot_touchdown_time"][log["robot_touchdown_time"] > 0]) if "robot_touchdown_time" in log else []
     feet = log.get("foot_position")
     # ffmpeg quiet: its failure (a full disk) is found below and reported in one line, not its own
@@ -37,7 +43,7 @@ def render(world_xml: str, log: dict, path: pathlib.Path, fps: int = 25, max_sec
     for k in idx:
         d.qpos[:] = qpos[k]
         mujoco.mj_forward(m, d)
-        cam.lookat[:] = d.xpos[torso] * [1, 1, 0] + [0, 0, 0.6]
+        cam.lookat[:] = d.xpos[torso] * [1, 1, 0] + [0, 0, 0.6 * size]
         renderer.update_scene(d, camera=cam)
         scn = renderer.scene
         if feet is not None:  # footstep markers at every touchdown so far

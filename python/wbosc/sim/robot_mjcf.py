@@ -159,6 +159,14 @@ def mjcf_from_urdf(info, direct_drive: dict | None = None) -> str:
         s = np.clip(np.sqrt(np.maximum(6.0 / mass * (I.sum() / 2 - I), 0.0)) / 2, 0.01, 0.5)
         ET.SubElement(torso, "geom", name=f"{base}_box", type="box", size=_vec(s), pos=inertial.get("pos", "0 0 0"),
                       quat=inertial.get("quat", "1 0 0 0"), contype="1", conaffinity="0", mass="0")
+    # what the video shows of the links: a capsule from each body's origin to each child's (no
+    # contact, no mass: the inertials are the URDF's)
+    r_vis = 0.8 * meta["foot_sphere_radius"]
+    for b in root.iter("body"):
+        for c in b.findall("body"):
+            pos = [float(x) for x in c.get("pos", "0 0 0").split()]
+            if np.linalg.norm(pos) > 1e-6:
+                ET.SubElement(b, "geom", type="capsule", fromto=f"0 0 0 {_vec(pos)}", size=_f(r_vis), mass="0")
     # feet: contact sphere and contact-switch site on each foot point
     r = meta["foot_sphere_radius"]
     for foot in (meta["foot_frames"]["left"], meta["foot_frames"]["right"]):
