@@ -500,3 +500,17 @@ def test_builtin_specs_are_valid_and_listed():
     cfg = wedge.run_config(7)  # a scaled torque loop: every stance Kp and Ki x the factor
     v = wedge.values(7)
     assert cfg.variant == v["variant"] and cfg.world["torque_control"]["stance_kp"][1] == pytest.approx(43.0 * v["loop_gain"])
+
+
+def test_a_folder_named_like_a_builtin_does_not_hide_it(tmp_path, monkeypatch):
+    """`wbosc campaign run push-5` in a folder holding a campaign folder `push-5` (the natural
+    --out) runs the built-in; a spec file of that name still wins."""
+    from wbosc.campaign import spec as spec_mod
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "push-5").mkdir()
+    assert spec_mod.locate("push-5") == spec_mod.builtin_specs()["push-5"]
+    (tmp_path / "mine").mkdir()
+    assert spec_mod.locate("mine") == pathlib.Path("mine")  # not a built-in: the path, refused later as a folder
+    (tmp_path / "push-8").write_text("[campaign]\nexperiment = \"balance\"\nruns = 1\n")
+    assert spec_mod.locate("push-8") == pathlib.Path("push-8")

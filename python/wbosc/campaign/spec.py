@@ -40,11 +40,13 @@ def builtin_specs() -> dict[str, pathlib.Path]:
 
 
 def locate(name_or_path: str) -> pathlib.Path:
-    """A built-in campaign's name or a spec file's path."""
+    """A built-in campaign's name or a spec file's path. A file wins over a built-in name; a folder
+    does not (a campaign folder named after its spec, such as runs of `--out push-5` in the current
+    folder, would otherwise hide the built-in)."""
     p = pathlib.Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return p
     specs = builtin_specs()
+    if p.suffix == ".toml" or p.is_file() or (p.exists() and name_or_path not in specs):
+        return p
     if name_or_path in specs:
         return specs[name_or_path]
     raise InputError(f"no campaign spec '{name_or_path}': not a file, and not a built-in campaign "
