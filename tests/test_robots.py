@@ -167,3 +167,53 @@ def test_bolt_steps_without_a_fall(variant):
     # it stepped on Bolt's feet, in Bolt's world (direct drives: no SEA log of a spring)
     assert abs(out.log["com_position"][0, 2] - 0.339) < 0.01
     assert "direct_drive" in out.world and "sea" not in out.world
+
+
+@needs_erd
+def test_bench_has_every_robots_tick():
+    """wbosc bench times the tick on each shipped robot beside its own dynamics floor (the tick
+    contains the floor's work, so its ratio is above 1; speed itself is not asserted)."""
+    from wbosc import bench
+
+    recs = {r["name"]: r for r in bench.bench_robots(50)}
+    for name in ("hume", "bolt"):
+        for support in ("dual", "single"):
+            r = recs[f"robot.{name}.tick.{support}"]
+            assert r["samples"] == 50 and r["ratio_to_floor"] > 1.0
+        assert recs[f"robot.{name}.floor.dual"]["median_us"] > 0
+
+
+def test_robot_check(tmp_path):
+    """`wbosc robot check`: every check passes on Hume; a start pose out of reach fails by name
+    (exit 2), and a description that does not load is refused in one line."""
+    r = wbosc_cli("robot", "check", "hume")
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 6 and all(l.startswith("ok ") for l in lines)
+    bad = _description(tmp_path, "base_height = 0.84 =>base_height = 2.0 ")
+    r = wbosc_cli("robot", "check", str(bad))
+    assert r.returncode == 2
+    assert any(l.startswith("FAIL start pose (balance)") for l in r.stdout.splitlines()), r.stdout
+    r = wbosc_cli("robot", "check", str(_description(tmp_path, 'right = "rfoot"=>right = "nofoot"')))
+    assert r.returncode == 2 and "nofoot" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_robot_list():
+    r = wbosc_cli("robot", "list")
+    assert r.returncode == 0 and "hume" in r.stdout and "bolt" in r.stdout
+
+
+@needs_erd
+def test_bolt_run_folder_with_video(tmp_path):
+    """A Bolt run writes the whole run folder, its video framed on Bolt's base (the world built
+    from the URDF: the base found by its free joint, not by Hume's torso name); `--config` of its
+    config.toml names the robot."""
+    import tomllib
+
+    out = tmp_path / "bolt"
+    r = wbosc_cli("run", "balance", "--robot", "bolt", "--duration", "1.0", "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    for name in ("log.npz", "metrics.json", "config.toml", "world.xml", "video.mp4", "index.html"):
+        assert (out / name).exists(), name
+    assert (out / "video.mp4").stat().st_size > 10_000
+    assert tomllib.loads((out / "config.toml").read_text())["robot"] == "bolt"

@@ -87,6 +87,43 @@ def bench_ticks(samples: int) -> list[dict]:
     return records
 
 
+def bench_robots(samples: int) -> list[dict]:
+    """robot.NAME.tick.dual / .single and robot.NAME.floor.dual for every shipped robot whose model
+    is installed (Bolt needs example-robot-data): the same full tick as wbosc.tick.* (the model
+    update and WBOSC with the paper's task sets on its description's feet) at its crouched pose, and
+    its own dynamics floor, each with the tick's ratio to that floor (the same run: ratios compare)."""
+    from . import robots
+    from .controllers import dual_support_controller, single_support_controller
+    from .errors import InputError
+
+    records = []
+    for name in robots.shipped():
+        try:
+            info = robots.load(name)
+        except InputError:  # its model's package is not installed
+            continue
+        model = info.robot_model()
+        rng = np.random.default_rng(0)
+        q = model.neutral_configuration()
+        from .experiments import balance
+
+        q[2] = balance.experiment_config(info, "balance")["base_height"]
+        q = model.with_joint_positions(q, np.asarray(info.metadata["crouched_pose"], float))
+        v = rng.normal(0.0, 0.5, model.nv)
+        model.update(q, v)
+        floor = None
+        for support, ctl in (("dual", dual_support_controller(model, info)),
+                             ("single", single_support_controller(model, "left", info))):
+            res = _core.bench_tick(model, ctl, q, v, samples)
+            rec = _record(f"robot.{name}.tick.{support}", res["tick"], "c++")
+            if support == "dual":
+                floor = _record(f"robot.{name}.floor.dual", res["floor"], "c++")
+            rec["ratio_to_floor"] = rec["median_us"] / floor["median_us"]
+            records.append(rec)
+        records.append(floor)
+    return records
+
+
 def bench_internal_force_methods(model, q, v, samples: int) -> list[dict]:
     """The dual-support controller with each internal-force method: the fixed reference, method 1
     (statics search) and method 2 (the contact-force QP, eiquadprog), same state, with the CoM
@@ -624,7 +661,7 @@ def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None
         for name in ("dual", "single"):
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
     by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
-    return (bench_model(samples) + ticks + bench_scaling(samples) + bench_estimator(samples) + bench_planner(min(samples, 2000))
+    return (bench_model(samples) + ticks + bench_robots(samples) + bench_scaling(samples) + bench_estimator(samples) + bench_planner(min(samples, 2000))
             + (bench_walking_ticks(walking_ticks) if walking_ticks else []) + bench_loop(loop_duration)
             + (bench_campaign_throughput(throughput_runs) if throughput_runs else []) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
                                          if campaign_runs else []))
