@@ -1,4 +1,4 @@
-"""The stepping options come from one schema: config/hume.toml's tables mirror the C++ groups of
+"""The stepping options come from one schema: robots/hume.toml's tables mirror the C++ groups of
 WalkingOptions field for field, a key it does not set keeps the C++ default (no default restated in
 Python), and an unknown key or strategy name is refused by name."""
 import copy

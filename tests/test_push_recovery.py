@@ -213,7 +213,7 @@ def test_a_sideways_recovery_may_step_wide():
     """After a push toward the side of the foot that has just landed, the other foot can only land
     beside it (no crossing), and the steps after have to go wide. The reach box's bound on the
     distance from the stance foot was 0.55 m; it is the feet's distance with both legs abducted
-    0.3 rad now (0.8 m, config/hume.toml); what that buys over random pushes is a rate
+    0.3 rad now (0.8 m, robots/hume.toml); what that buys over random pushes is a rate
     (`push-5`, docs/experiments.md). Here 10 N s sideways pushes, leftward in the right leg's
     lifting and rightward at the end of the left leg's landing, with the landing at the lifting's end: at least
     four of five keep stepping with 0.8 m (all five when this was written), at most one with
@@ -238,7 +238,7 @@ def _lifting_durations(log):
 
 @pytest.mark.slow
 def test_a_wide_recovery_step_starts_its_landing_when_it_is_planned():
-    """`early_landing_travel` (config/hume.toml, 0.2 m): a footstep planned farther sideways than
+    """`early_landing_travel` (robots/hume.toml, 0.2 m): a footstep planned farther sideways than
     that from the lift-off point starts its landing when it is planned, at 70 % of the lifting,
     not at the lifting's end, so the foot has 0.04 s more for the way; the nominal switch time
     stays. Undisturbed steps never travel that far (at most 0.10 m in the realistic world), and
@@ -283,7 +283,7 @@ def _restep_decisions(log):
 
 
 def test_the_foot_that_has_just_landed_steps_again_when_the_capture_point_is_outside_it():
-    """`restep_margin` (config/hume.toml): when the lateral capture point lies outside the foot
+    """`restep_margin` (robots/hume.toml): when the lateral capture point lies outside the foot
     that has just landed by more than the margin, that foot steps again; the other could only
     land beside it. This checks the rule, in the ideal world (the robot plans from the true
     state, so the log shows what it decided on) after a 16 N s rightward push: every decision
@@ -311,7 +311,7 @@ def test_the_foot_that_has_just_landed_steps_again_when_the_capture_point_is_out
 
 
 def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
-    """`plan_at_liftoff` (config/hume.toml [swing]): the step is also planned when the lifting
+    """`plan_at_liftoff` (robots/hume.toml [swing]): the step is also planned when the lifting
     starts, and where that plan is wider than `early_landing_travel` the foot moves toward it as it
     rises, before the nominal plan at 70 % of the lifting. Ideal world, a 10 N s rightward push
     at the end of the left leg's landing: undisturbed liftings before it rise in place (within
@@ -349,7 +349,7 @@ def test_a_wide_step_planned_at_lift_off_leads_while_the_foot_rises():
 
 
 def test_no_restep_while_the_odometry_and_the_motion_capture_disagree():
-    """`restep_consistency` (config/hume.toml): the re-step's decision rests on the velocity
+    """`restep_consistency` (robots/hume.toml): the re-step's decision rests on the velocity
     estimate at the end of a landing transition, where a foot's bounce can corrupt the leg
     odometry; while the odometry's and the motion capture's base velocities differ by more than
     the bound, the feet alternate. With a bound no real estimate meets (1 µm/s) no foot steps
@@ -372,7 +372,7 @@ def test_no_restep_while_the_odometry_and_the_motion_capture_disagree():
 
 
 def test_a_step_whose_foot_could_only_land_beside_the_stance_foot_is_aborted():
-    """`abort_margin` (config/hume.toml): a leftward push just after the left foot lands carries
+    """`abort_margin` (robots/hume.toml): a leftward push just after the left foot lands carries
     the capture point outward past it while the right foot lifts; that foot could only land
     beside the left one (no crossing), and the left would step out a whole step later. The step
     is aborted instead: the right foot is put back down and the left steps at once. 6.5 N s at

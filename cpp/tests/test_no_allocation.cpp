@@ -259,7 +259,7 @@ int main() {
   wk.timing.release_time = 0.1;
   wk.replanning.replan_velocity_error = 1e-9; // re-plans in every landing check (a push)
   wk.planner.params.dual_time = 0.064;    // and the planner's double-support coast
-  // the rules config/hume.toml switches on, each evaluated on every step: the re-plan's and the
+  // the rules robots/hume.toml switches on, each evaluated on every step: the re-plan's and the
   // re-step's consistency checks, the re-step, the abort's pendulum comparison, the swing path's
   // clearance (landing and lifting), the step-down keep-out; every step is a "wide step"
   // (early_landing_travel 0): planned at lift-off, leading while it rises, landing as soon as planned

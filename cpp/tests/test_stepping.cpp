@@ -2,7 +2,7 @@
 // filter, the phase-space stepper's decisions (plan, re-plan, wide step, re-step, abort) and the
 // DCM stepper's (its periodic gait, timing adaptation, re-plan, re-step, swapped feet),
 // each from a StepContext written here, no simulation. Every decision, and every swing and
-// foothold computation, on the rules config/hume.toml switches on runs with the heap
+// foothold computation, on the rules robots/hume.toml switches on runs with the heap
 // allocation counter on: the stepping decisions are real-time safe (allocate nothing).
 #include <Eigen/Core>
 
@@ -177,7 +177,7 @@ StepContext standing(StepEvent e, WalkPhase phase, double t) {
   return c;
 }
 
-// config/hume.toml's foot-choice rules, and its re-plan's cut-off and consistency check
+// robots/hume.toml's foot-choice rules, and its re-plan's cut-off and consistency check
 FootChoiceOptions humeFootChoice() {
   FootChoiceOptions choice;
   choice.restep_margin = 0.01;

@@ -1,7 +1,7 @@
 // The options of the stepping experiments (robot side): the phases' timing, the phase-space
 // stepper's re-planning and foot-choice rules, the swing foot's path, the planner and what it is
 // given, the estimator, and the behaviour that holds them (walking_behavior.hpp). Units: m, s,
-// m/s unless said; every default here is the library's only default (config/hume.toml sets
+// m/s unless said; every default here is the library's only default (robots/hume.toml sets
 // Hume's values by these names).
 #pragma once
 

@@ -136,7 +136,7 @@ struct PlannerParams {
   // y measured outward on the swing leg's side in [min_step_y, max_step_y]
   double max_step_x = 0.35, min_step_y = 0.05, max_step_y = 0.40;
   // and relative to the stance foot, on the swing leg's side: no crossing, no collision; at most
-  // the feet's distance with both legs abducted 0.3 rad outward (config/hume.toml); forward and
+  // the feet's distance with both legs abducted 0.3 rad outward (robots/hume.toml); forward and
   // back also at most max_foot_separation from the stance foot
   double min_foot_separation = 0.06, max_foot_separation = 0.8;
   double min_switch_velocity = 0.0;            // hybrid rule: extend the swing if |v_next| below (m/s)
