@@ -6,7 +6,7 @@ import pytest
 from wbosc import _core
 
 from .conftest import random_state
-from .wbosc_helpers import constrained_forward_dynamics, make_controller, randomize_references
+from .wbosc_helpers import constrained_forward_dynamics, make_controller, randomize_references, worst_task_error
 
 DUAL = ["lfoot", "rfoot"]
 PAPER_DUAL_TASKS = lambda: [  # noqa: E731  (Sec. VI-A: CoM z, yaw, pitch, roll)
@@ -86,23 +86,8 @@ def test_task_accelerations_are_exact(model, hume_info, rng, support):
     ctl = make_controller(model, feet, tasks)
     if support == "dual":
         ctl.internal_force_mode = "user"
-    worst = 0.0
-    for _ in range(30):
-        q, v = standing_state(model, hume_info, rng)
-        model.update(q, v)
-        randomize_references(ctl, rng)
-        if support == "dual":
-            ctl.internal_force_reference = rng.uniform(-80, 120, 1)
-        assert ctl.compute(model) == _core.Status.OK
-        assert all(rank == dim for dim, rank in ctl.level_ranks)
-        d = ctl.inspect(model)
-        qdd, Fr = constrained_forward_dynamics(model, d["Js"], d["Js_dot_qdot"], ctl.torque)
-        for name in ctl.task_names:
-            t = ctl.task(name)
-            worst = max(worst, np.abs(t.jacobian @ qdd + t.jdot_qdot - t.command).max())
-        assert np.allclose(Fr, ctl.predicted_reaction_forces, atol=1e-7)
-        if support == "dual":
-            assert abs(d["W_int"] @ Fr - ctl.internal_force_reference)[0] < 1e-7
+    worst = worst_task_error(model, ctl, rng, lambda: standing_state(model, hume_info, rng), 30,
+                             (-80, 120) if support == "dual" else None)
     assert worst < 1e-8
 
 

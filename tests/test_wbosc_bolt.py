@@ -9,7 +9,7 @@ import pytest
 from wbosc import _core, robots
 from wbosc.models import example_robot_data_dir
 
-from .wbosc_helpers import constrained_forward_dynamics, make_controller, randomize_references
+from .wbosc_helpers import make_controller, worst_task_error
 
 pytestmark = pytest.mark.skipif(example_robot_data_dir() is None,
                                 reason="Bolt's URDF comes from example-robot-data (wbosc[robots])")
@@ -46,23 +46,6 @@ def test_task_accelerations_and_internal_force_are_exact(bolt, rng, support):
     ctl = make_controller(model, contacts, tasks(swing))
     if support == "dual":
         ctl.internal_force_mode = "user"
-    worst, checked = 0.0, 0
-    for _ in range(30):
-        q, v = standing_state(model, info, rng)
-        model.update(q, v)
-        randomize_references(ctl, rng)
-        if support == "dual":
-            ctl.internal_force_reference = rng.uniform(-3, 5, 1)  # N: Bolt weighs 12.3 N
-        assert ctl.compute(model) == _core.Status.OK
-        assert all(rank == dim for dim, rank in ctl.level_ranks)
-        d = ctl.inspect(model)
-        qdd, Fr = constrained_forward_dynamics(model, d["Js"], d["Js_dot_qdot"], ctl.torque)
-        for name in ctl.task_names:
-            t = ctl.task(name)
-            worst = max(worst, np.abs(t.jacobian @ qdd + t.jdot_qdot - t.command).max())
-        assert np.allclose(Fr, ctl.predicted_reaction_forces, atol=1e-9)
-        if support == "dual":
-            assert abs(d["W_int"] @ Fr - ctl.internal_force_reference)[0] < 1e-9
-            assert d["Phi_rank"] == 5
-        checked += 1
-    assert checked == 30 and worst < 1e-8
+    worst = worst_task_error(model, ctl, rng, lambda: standing_state(model, info, rng), 30,
+                             (-3, 5) if support == "dual" else None, atol=1e-9)  # N: Bolt weighs 12.3 N
+    assert worst < 1e-8

@@ -37,3 +37,29 @@ def randomize_references(ctl, rng, gains=True):
 
 def task_acceleration(task, qdd, v):
     return task.jacobian @ qdd + task.jdot_qdot
+
+
+def worst_task_error(model, ctl, rng, state, n: int, force_range=None, atol: float = 1e-7) -> float:
+    """n random states (state(): (q, v)) with random references: the controller's torque applied to
+    independently solved constrained dynamics gives the task commands (the worst deviation is
+    returned), the predicted reaction forces, and, with `force_range` (dual support), the internal
+    force reference (to `atol`)."""
+    worst = 0.0
+    for _ in range(n):
+        q, v = state()
+        model.update(q, v)
+        randomize_references(ctl, rng)
+        if force_range is not None:
+            ctl.internal_force_reference = rng.uniform(*force_range, 1)
+        assert ctl.compute(model) == _core.Status.OK
+        assert all(rank == dim for dim, rank in ctl.level_ranks)
+        d = ctl.inspect(model)
+        qdd, Fr = constrained_forward_dynamics(model, d["Js"], d["Js_dot_qdot"], ctl.torque)
+        for name in ctl.task_names:
+            t = ctl.task(name)
+            worst = max(worst, np.abs(t.jacobian @ qdd + t.jdot_qdot - t.command).max())
+        assert np.allclose(Fr, ctl.predicted_reaction_forces, atol=atol)
+        if force_range is not None:
+            assert abs(d["W_int"] @ Fr - ctl.internal_force_reference)[0] < atol
+            assert d["Phi_rank"] == 5
+    return worst
