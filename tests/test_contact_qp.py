@@ -101,3 +101,23 @@ def test_stand_runs_with_method_2_and_refuses_an_unknown_method(tmp_path):
     ref = log["robot_internal_force_ref"][rel]
     assert rel.any() and np.isfinite(ref).all()
     assert np.abs(ref - 30.0).max() > 1.0  # the QP's reference, not the fixed 30 N of the default method
+
+
+@pytest.mark.parametrize("method", ["statics", "qp"])
+def test_walking_with_each_internal_force_method(method):
+    """The walker's dual support takes its internal-force reference from either method (the
+    default, "reference", is 0 N): it keeps stepping upright in the realistic world."""
+    from wbosc import experiments
+
+    _, out = experiments.execute(experiments.RunConfig("balance", duration=3.0, seed=4,
+                                                       params={"internal_force_method": method}))
+    m = out.metrics
+    assert not m["fell"] and not m["safe_state"] and m["steps"] >= 6 and m["max_orientation_error_rad"] < 0.05
+
+
+def test_walking_refuses_an_unknown_internal_force_method():
+    from wbosc import experiments
+    from wbosc.errors import InputError
+
+    with pytest.raises(InputError, match="unknown internal_force_method 'magic'"):
+        experiments.execute(experiments.RunConfig("balance", duration=1.0, params={"internal_force_method": "magic"}))

@@ -484,7 +484,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<WalkingOptions> wo(mod, "WalkingOptions");
   wo.def(nb::init<>());
 #define F(name) wo.def_rw(#name, &WalkingOptions::name);
-  F(urdf) F(left_foot) F(right_foot) F(step_strategy) F(armature) F(timing) F(replanning) F(foot_choice) F(dcm) F(swing) F(planner) F(estimator) F(terrain) F(terrain_options) F(dual_gains)
+  F(urdf) F(left_foot) F(right_foot) F(step_strategy) F(internal_force_method) F(armature) F(timing) F(replanning) F(foot_choice) F(dcm) F(swing) F(planner) F(estimator) F(terrain) F(terrain_options) F(dual_gains)
   F(single_gains) F(torque_limit_stance) F(dt) F(foot_radius) F(first_swing_left) F(faults)
 #undef F
   nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")

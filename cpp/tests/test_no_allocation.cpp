@@ -4,6 +4,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "alloc_counter.hpp"
@@ -272,9 +273,12 @@ int main() {
   wk.swing.path_clearance = 0.02;
   wk.terrain_options.edge_keepout = 0.02;
   wk.terrain_options.drop_keepout = 0.04;
-  // each built-in step strategy, with the same rules
-  for (const char* strategy : {"phase_space", "dcm"}) {
+  // each built-in step strategy, with the same rules; the phase-space one also with each
+  // internal-force method of the dual support
+  for (const auto& [strategy, method] : {std::pair{"phase_space", "reference"}, {"dcm", "reference"},
+                                         {"phase_space", "statics"}, {"phase_space", "qp"}}) {
     wk.step_strategy = strategy;
+    wk.internal_force_method = method;
     wbosc::WalkingBehavior walker(wk);
     wbosc::RobotCommand walk_cmd;
     walk_cmd.torque = Eigen::VectorXd::Zero(6);
@@ -306,8 +310,8 @@ int main() {
       for (int k = 0; k < 600; ++k) walk_tick(true);    // 0.4 s: rejected, then the safe state
       walk_allocations = scope.allocations();
     }
-    std::printf("allocations in 2100 stepping ticks, %s (%d steps, safe state %d): %ld\n", strategy, walker.steps(),
-                walker.safeState() ? 1 : 0, walk_allocations);
+    std::printf("allocations in 2100 stepping ticks, %s, internal force %s (%d steps, safe state %d): %ld\n", strategy,
+                method, walker.steps(), walker.safeState() ? 1 : 0, walk_allocations);
     CHECK(walk_allocations == 0);
     CHECK(walker.steps() >= 1 && walker.safeState() && walk_cmd.torque.allFinite());
   }

@@ -96,6 +96,7 @@ STEPPING_PARAMS = {
     "min_landing_time": ("planner.params", "min_time_to_switch"),
     "pivot_at_footstep": ("planner", "pivot_at_footstep"),
     "step_strategy": ("", "step_strategy"),
+    "internal_force_method": ("", "internal_force_method"),
     **{f"dcm_{n}": ("dcm", n) for n in ("step_width", "goal_gain", "max_goal_step", "offset_weight", "step_weight",
                                         "timing_weight", "min_landing", "max_landing")},
     "settle_time": ("estimator", "settle_time"),

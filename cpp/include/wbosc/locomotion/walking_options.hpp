@@ -169,6 +169,10 @@ struct WalkingOptions {
   // the URDF, else std::invalid_argument naming the option)
   std::string left_foot = "lfoot", right_foot = "rfoot";
   std::string step_strategy = "phase_space";  // which foot steps, where and when: "phase_space" | "dcm"
+  // the dual support's internal-force reference F_int,ref: "reference" (0 N, the default: no
+  // squeeze between the feet), "statics" (the paper's method 1) or "qp" (method 2, the
+  // contact-force QP; method 1 where it fails); unknown: invalid_argument (docs/equations.md)
+  std::string internal_force_method = "reference";
   Eigen::VectorXd armature;
   WalkingTiming timing;
   ReplanOptions replanning;
