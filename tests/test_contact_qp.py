@@ -113,6 +113,9 @@ def test_walking_with_each_internal_force_method(method):
                                                        params={"internal_force_method": method}))
     m = out.metrics
     assert not m["fell"] and not m["safe_state"] and m["steps"] >= 6 and m["max_orientation_error_rad"] < 0.05
+    # the method is in force: the same run with the default 0 N reference commands other torques
+    _, ref = experiments.execute(experiments.RunConfig("balance", duration=3.0, seed=4))
+    assert np.abs(out.log["torque_command"] - ref.log["torque_command"]).max() > 0.1
 
 
 def test_walking_refuses_an_unknown_internal_force_method():
