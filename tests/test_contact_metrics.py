@@ -67,3 +67,13 @@ def test_a_stand_run_reports_them():
     m = out.metrics
     assert 0.0 < m["friction_cone_use_max"] < 0.8  # 30 N pushing the feet apart on friction 1
     assert 0.0 <= m["foot_slip_total_m"] < 0.005 and m["time_at_torque_limit_s"] == 0.0
+
+
+def test_a_foot_beside_a_step_stands_on_level_ground():
+    """A foot on the floor 3 mm before the slippery mat's edge: its normal is the floor's, not
+    one tilted by a difference quotient across the 5 mm step."""
+    feet = [[0.597, 0.0, 0.01, 0.0, -0.1, 0.01]] * 4
+    forces = [[1.0, 0.0, 100.0, 0.0, 0.0, 0.0]] * 4
+    m = contact_metrics(log_of(feet, forces, np.zeros((4, 6))), world(type="slippery"), mass=10.0,
+                        torque_limit=[50.0] * 6)
+    assert m["friction_cone_use_max"] == pytest.approx(0.01)

@@ -76,6 +76,13 @@ BAD = {
     "urdf missing": ('urdf = "wbosc:models/hume/hume.urdf"=>urdf = "nowhere.urdf"', "does not exist"),
     "unknown package": ('urdf = "wbosc:models/hume/hume.urdf"=>urdf = "nopkg:robots/x.urdf"', "unknown package 'nopkg'"),
     "unknown controller key": ("[timing]\n=>[timing]\nlifting_typo = 0.1\n", "[timing]: unknown key 'lifting_typo'"),
+    "one foot twice": ('right = "rfoot"=>right = "lfoot"', "[feet] left and right must be two frames"),
+    "actuators not a table": ('name = "hume"=>name = "hume"\nactuators = 3\n||\n[actuators]\ntype = "sea"=>',
+                              "[actuators] must be a table"),
+    "timing missing a phase": ("lifting = 0.145\n=>", "[timing] lifting must be a duration"),
+    "kappa not a pair": ("kappa = [0.2, 0.2]=>kappa = [0.2]", "[planner] kappa must be two numbers"),
+    "imu frame unknown": ('imu_frame = "imu"=>imu_frame = "nonexist"', "[model] imu_frame: the URDF has no frame 'nonexist'"),
+    "base not the root": ('base_frame = "torso"=>base_frame = "imu"', "must be the URDF's root link (torso)"),
 }
 
 
@@ -217,3 +224,37 @@ def test_bolt_run_folder_with_video(tmp_path):
         assert (out / name).exists(), name
     assert (out / "video.mp4").stat().st_size > 10_000
     assert tomllib.loads((out / "config.toml").read_text())["robot"] == "bolt"
+
+
+
+@needs_erd
+def test_world_from_an_unusual_urdf_agrees_with_pinocchio(tmp_path):
+    """The world built from a URDF whose legs come in another order than Pinocchio's (which sorts
+    siblings by name), with a point-mass link of zero inertia on a fixed joint and a limit without
+    its upper bound: it compiles, and Pinocchio and MuJoCo agree to 1e-8 with the joints matched by
+    name (wbosc robot check)."""
+    import xml.etree.ElementTree as ET
+
+    from wbosc.robot_check import model_agreement
+
+    src = robots.load("bolt").urdf
+    root = ET.parse(src).getroot()
+    joints = root.findall("joint")
+    for j in joints:  # the right leg's joints first in the file
+        root.remove(j)
+    for j in sorted(joints, key=lambda j: not j.get("name").startswith("FR")):
+        root.append(j)
+    del root.find("joint[@name='FL_HFE']/limit").attrib["upper"]
+    ET.SubElement(root, "link", name="sensor").append(ET.fromstring(
+        '<inertial><origin xyz="0.05 0 0.02"/><mass value="0.01"/>'
+        '<inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial>'))
+    j = ET.SubElement(root, "joint", name="sensor_fixed", type="fixed")
+    ET.SubElement(j, "parent", link="base_link")
+    ET.SubElement(j, "child", link="sensor")
+    (tmp_path / "bolt_shuffled.urdf").write_text(ET.tostring(root, encoding="unicode"))
+    text = (robots.ROBOTS_DIR / "bolt.toml").read_text().replace(
+        'urdf = "example-robot-data:robots/bolt_description/robots/bolt.urdf"', 'urdf = "bolt_shuffled.urdf"')
+    (tmp_path / "shuffled.toml").write_text(text)
+    info = robots.load(str(tmp_path / "shuffled.toml"))
+    worst = model_agreement(info, states=10)
+    assert all(v <= 1e-8 for v in worst.values()), worst

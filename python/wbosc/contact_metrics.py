@@ -5,7 +5,8 @@ loaded feet slid, and how long a joint's torque command sat at its limit.
 friction_cone_use_max   max over the loaded samples of |f_t| / (μ f_n): the tangential part of a
                         foot's contact force over what the ground's friction holds (1: the cone's
                         edge; the foot slides beyond). f_n along the terrain's normal under the
-                        foot (from the terrain description's height, central differences), μ the
+                        foot (the terrain description's surfaces: level pieces up, the ramp's and
+                        the panels' own, rough ground by central differences), μ the
                         ground's there (the slippery patch's on it, else physics.friction)
 foot_slip_total_m       how far the loaded feet slid: each loaded interval's net horizontal
                         displacement of the foot, summed over both feet and the run
@@ -17,6 +18,8 @@ the noise of a touching foot, not a grip).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .sim import terrain as terrain_mod
@@ -26,11 +29,30 @@ G = 9.81
 
 
 def ground_normals(terrain: dict, x, y, seed: int = 0, h: float = 0.005) -> np.ndarray:
-    """Unit normals (N, 3) of the terrain at (x, y): (-∂z/∂x, -∂z/∂y, 1), normalised."""
-    dzdx = (terrain_mod.height(terrain, x + h, y, seed) - terrain_mod.height(terrain, x - h, y, seed)) / (2 * h)
-    dzdy = (terrain_mod.height(terrain, x, y + h, seed) - terrain_mod.height(terrain, x, y - h, seed)) / (2 * h)
-    n = np.stack([-dzdx, -dzdy, np.ones_like(dzdx)], axis=-1)
-    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+    """Unit normals (N, 3) of the terrain's surfaces at (x, y). Level pieces (flat, the platform,
+    stairs, the slippery mat) point up: a difference quotient across a step's edge would tilt the
+    normal of a foot standing beside it. The slope's ramp and the wedges' panels have their own;
+    rough ground is smooth, its normal from central differences."""
+    x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+    n = np.zeros(x.shape + (3,))
+    n[..., 2] = 1.0
+    kind = terrain["type"]
+    if kind == "slope":
+        a, length, ang = terrain["slope_start"], terrain["slope_length"], math.radians(terrain["slope_deg"])
+        on = (x > a) & (x < a + length) & (np.abs(y) <= 1.0)
+        n[on] = [-math.sin(ang), 0.0, math.cos(ang)]
+    elif kind == "wedges":
+        ang = math.radians(terrain["wedge_angle_deg"])
+        r = np.abs(x) - terrain["wedge_gap"] / 2
+        on = (r > 0) & (np.abs(y) <= 0.5)
+        s = np.sign(x[on])
+        n[on] = np.stack([-s * math.sin(ang), np.zeros_like(s), np.full_like(s, math.cos(ang))], axis=-1)
+    elif kind == "rough":
+        dzdx = (terrain_mod.height(terrain, x + h, y, seed) - terrain_mod.height(terrain, x - h, y, seed)) / (2 * h)
+        dzdy = (terrain_mod.height(terrain, x, y + h, seed) - terrain_mod.height(terrain, x, y - h, seed)) / (2 * h)
+        n = np.stack([-dzdx, -dzdy, np.ones_like(dzdx)], axis=-1)
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    return n
 
 
 def ground_friction(terrain: dict, mu: float, x, y) -> np.ndarray:

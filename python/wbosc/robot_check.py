@@ -41,6 +41,10 @@ def model_agreement(info, states: int = 20, seed: int = 0) -> dict:
     d = mujoco.MjData(m)
     rng = np.random.default_rng(seed)
     base = m.body(info.metadata["base_frame"]).id
+    # MuJoCo's joints in the MJCF's order (the URDF's), Pinocchio's in its own: matched by name
+    names = list(model.actuated_joint_names)
+    qadr = [int(m.jnt_qposadr[m.joint(n).id]) for n in names]
+    P = np.r_[np.arange(6), [int(m.jnt_dofadr[m.joint(n).id]) for n in names]]  # Pinocchio dof -> MuJoCo dof
     feet = list(info.metadata["foot_frames"].values())
     lo, hi = model.joint_lower_limits, model.joint_upper_limits
     cont = np.asarray(model.continuous_joints, dtype=bool)
@@ -53,14 +57,17 @@ def model_agreement(info, states: int = 20, seed: int = 0) -> dict:
         joints = rng.uniform(np.where(cont, -np.pi, np.maximum(lo, -np.pi)), np.where(cont, np.pi, np.minimum(hi, np.pi)))
         q = model.with_joint_positions(q, joints)
         model.update(q, np.zeros(model.nv))
-        qpos = cv.pinocchio_to_mujoco_configuration(q)
-        d.qpos[:] = qpos
+        qpos = cv.pinocchio_to_mujoco_configuration(q)  # MuJoCo's conventions, Pinocchio's joint order
+        d.qpos[:7] = qpos[:7]
+        d.qpos[qadr] = model.joint_positions(q)
         d.qvel[:] = 0
         mujoco.mj_forward(m, d)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
-        worst["mass_matrix"] = max(worst["mass_matrix"], _rel(model.mass_matrix(), cv.mujoco_to_pinocchio_mass_matrix(qpos, M)))
-        worst["gravity"] = max(worst["gravity"], _rel(model.gravity(), cv.mujoco_to_pinocchio_force(qpos, d.qfrc_bias)))
+        M = M[np.ix_(P, P)]
+        qpos_p = np.r_[qpos[:7], model.joint_positions(q)]
+        worst["mass_matrix"] = max(worst["mass_matrix"], _rel(model.mass_matrix(), cv.mujoco_to_pinocchio_mass_matrix(qpos_p, M)))
+        worst["gravity"] = max(worst["gravity"], _rel(model.gravity(), cv.mujoco_to_pinocchio_force(qpos_p, d.qfrc_bias[P])))
         worst["com"] = max(worst["com"], _rel(model.com_position(), d.subtree_com[base]))
         for f in feet:
             worst["feet"] = max(worst["feet"], _rel(model.frame_position(f), d.site_xpos[m.site(f).id]))

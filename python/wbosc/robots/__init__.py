@@ -87,9 +87,9 @@ def load_description_text(spec) -> dict:
 _CACHE: dict = {}  # (path, mtime_ns, size) -> ModelInfo
 
 
-def description_path(spec: str | None) -> pathlib.Path:
+def description_path(spec) -> pathlib.Path:
     """A robot's description file: a shipped name (``hume``) or a path to a .toml file."""
-    spec = spec or DEFAULT
+    spec = str(spec) if spec else DEFAULT
     if (ROBOTS_DIR / f"{spec}.toml").is_file() and "/" not in spec:
         return ROBOTS_DIR / f"{spec}.toml"
     path = pathlib.Path(spec)
@@ -127,6 +127,31 @@ def _numbers(d: dict, key: str, where: str, n: int | None = None, positive: bool
     return [float(x) for x in v]
 
 
+def _point(p) -> bool:
+    return isinstance(p, list) and len(p) == 3 and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in p)
+
+
+def _check_controller(d: dict, where: str) -> None:
+    """The tables the walker and the planner's operating point read: [timing]'s phases (positive
+    seconds) and [planner]'s kappa and t_prime pairs (x, y) and dual_time (>= 0 s)."""
+    for table in ("timing", "planner"):
+        if not isinstance(d.get(table), dict):
+            raise InputError(f"{where} needs a [{table}] table")
+    for key in ("transition", "lifting", "landing", "dual_support"):
+        v = d["timing"].get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and 0 < v < 5):
+            raise InputError(f"{where} [timing] {key} must be a duration in (0, 5) s, got {v!r}")
+    for key in ("kappa", "t_prime"):
+        v = d["planner"].get(key)
+        if not (isinstance(v, list) and len(v) == 2 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
+            raise InputError(f"{where} [planner] {key} must be two numbers [x, y], got {v!r}")
+    v = d["planner"].get("dual_time", 0.0)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+        raise InputError(f"{where} [planner] dual_time must be a duration >= 0 s, got {v!r}")
+
+
 def _unknown(d: dict, known: set, where: str) -> None:
     extra = sorted(set(d) - known)
     if extra:
@@ -160,9 +185,16 @@ def from_description(d: dict, path: pathlib.Path) -> ModelInfo:
     radius = feet.get("radius")
     if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not (math.isfinite(radius) and 0 < radius < 0.2):
         raise InputError(f"{where} [feet] radius must be a contact sphere radius in (0, 0.2) m, got {radius!r}")
+    if feet["left"] == feet["right"]:
+        raise InputError(f"{where} [feet] left and right must be two frames, both are '{feet['left']}'")
     if ("leds" in m) == ("led_positions" in m):
         raise InputError(f"{where} [model] needs exactly one of leds (URDF frames) and led_positions (m, base frame)")
+    if "imu_position" in m and not _point(m["imu_position"]):
+        raise InputError(f"{where} [model] imu_position must be a point [x, y, z] (m, base frame), got {m['imu_position']!r}")
     actuators = d.get("actuators", {})
+    if not isinstance(actuators, dict):
+        raise InputError(f"{where} [actuators] must be a table with type = \"sea\" or \"direct\"")
+    _check_controller(d, where)
     if actuators.get("type") not in ACTUATOR_TYPES:
         raise InputError(f"{where} [actuators] type must be one of {', '.join(ACTUATOR_TYPES)}, got {actuators.get('type')!r}")
     meta = {
@@ -183,9 +215,7 @@ def from_description(d: dict, path: pathlib.Path) -> ModelInfo:
         meta["torso_leds"] = list(m["leds"])
     else:
         leds = m["led_positions"]
-        if not (isinstance(leds, list) and len(leds) >= 3 and all(
-                isinstance(p, list) and len(p) == 3 and all(isinstance(x, (int, float)) and math.isfinite(x) for x in p)
-                for p in leds)):
+        if not (isinstance(leds, list) and len(leds) >= 3 and all(_point(p) for p in leds)):
             raise InputError(f"{where} [model] led_positions must be at least 3 points [x, y, z] (m, base frame)")
         meta["led_positions"] = [[float(x) for x in p] for p in leds]
         meta["torso_leds"] = [f"led_{i}" for i in range(len(leds))]  # the world's marker sites
@@ -206,10 +236,17 @@ def _check_model(info: ModelInfo, where: str) -> None:
         raise InputError(f"{where} [model] joints must be in the model's order: {', '.join(names)}")
     frames = set(model.all_frame_names())
     need = [("[feet] left", info.metadata["foot_frames"]["left"]), ("[feet] right", info.metadata["foot_frames"]["right"]),
-            ("[model] base_frame", info.metadata["base_frame"])]
+            ("[model] base_frame", info.metadata["base_frame"]), ("[model] imu_frame", info.metadata["imu_frame"])]
     if "led_positions" not in info.metadata:
         need += [("[model] leds", f) for f in info.metadata["torso_leds"]]
-        need.append(("[model] imu_frame", info.metadata["imu_frame"]))
     for key, frame in need:
         if frame not in frames:
             raise InputError(f"{where} {key}: the URDF has no frame '{frame}'")
+    import xml.etree.ElementTree as ET
+
+    urdf = ET.parse(info.urdf).getroot()
+    children = {j.find("child").get("link") for j in urdf.iter("joint") if j.find("child") is not None}
+    roots = [l.get("name") for l in urdf.findall("link") if l.get("name") not in children]
+    if info.metadata["base_frame"] not in roots:
+        raise InputError(f"{where} [model] base_frame '{info.metadata['base_frame']}' must be the URDF's root link "
+                         f"({', '.join(roots) or 'none'}): the floating base")

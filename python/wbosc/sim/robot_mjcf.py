@@ -96,15 +96,21 @@ def _mjcf_tree(urdf_path, name: str) -> ET.Element:
             ixx, iyy, izz, ixy, ixz, iyz = (float(I.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz"))
             R = _quat_matrix(_rpy_quat(crpy))  # the inertia's frame in the link frame
             Ib = R @ np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]) @ R.T
-            ET.SubElement(body, "inertial", pos=_vec(cxyz), mass=_f(mass),
-                          fullinertia=_vec([Ib[0, 0], Ib[1, 1], Ib[2, 2], Ib[0, 1], Ib[0, 2], Ib[1, 2]]))
+            if not np.any(Ib - np.diag(np.diag(Ib))):  # diagonal (a point mass's zero inertia too,
+                # which MuJoCo refuses as fullinertia but takes as diaginertia)
+                ET.SubElement(body, "inertial", pos=_vec(cxyz), mass=_f(mass), diaginertia=_vec(np.diag(Ib)))
+            else:
+                ET.SubElement(body, "inertial", pos=_vec(cxyz), mass=_f(mass),
+                              fullinertia=_vec([Ib[0, 0], Ib[1, 1], Ib[2, 2], Ib[0, 1], Ib[0, 2], Ib[1, 2]]))
         if joint is not None and joint.get("type") in ("revolute", "continuous", "prismatic"):
             axis = joint.find("axis")
             attrs = {"name": joint.get("name"), "type": "slide" if joint.get("type") == "prismatic" else "hinge",
                      "axis": _vec([float(a) for a in (axis.get("xyz") if axis is not None else "1 0 0").split()])}
             limit = joint.find("limit")
-            if joint.get("type") != "continuous" and limit is not None and limit.get("lower") is not None:
-                attrs["range"] = f"{_f(limit.get('lower'))} {_f(limit.get('upper'))}"
+            if joint.get("type") != "continuous" and limit is not None and (
+                    limit.get("lower") is not None or limit.get("upper") is not None):
+                # URDF's defaults: a bound not given is 0 (as Pinocchio reads it)
+                attrs["range"] = f"{_f(limit.get('lower', '0'))} {_f(limit.get('upper', '0'))}"
             ET.SubElement(body, "joint", **attrs)
         elif joint is not None and joint.get("type") != "fixed":
             raise InputError(f"URDF joint '{joint.get('name')}' is of type '{joint.get('type')}': the world "
