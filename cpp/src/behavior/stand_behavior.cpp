@@ -51,12 +51,7 @@ StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
   body.kd << opt_.kd[2], opt_.kd[3];
   com.integral_limit.setConstant(0.2);
   body.integral_limit.setConstant(0.05);
-  if (opt_.internal_force_method == "reference") controller_->internal_force_mode = InternalForceMode::kUserReference;
-  else if (opt_.internal_force_method == "statics") controller_->internal_force_mode = InternalForceMode::kStatics;
-  else if (opt_.internal_force_method == "qp") controller_->internal_force_mode = InternalForceMode::kQp;
-  else
-    throw std::invalid_argument("StandOptions: unknown internal_force_method '" + opt_.internal_force_method +
-                                "' (reference, statics, qp)");
+  controller_->internal_force_mode = internalForceModeNamed(opt_.internal_force_method, "StandOptions");
   controller_->internal_force_reference[0] = opt_.internal_force;
   controller_->internal_force_gain = opt_.internal_force_gain;
   controller_->internal_force_feedback = opt_.internal_force_feedback;

@@ -254,4 +254,12 @@ WboscController::TaskQuantities WboscController::taskQuantities(const RobotModel
   return out;
 }
 
+InternalForceMode internalForceModeNamed(const std::string& name, const char* who) {
+  if (name == "reference") return InternalForceMode::kUserReference;
+  if (name == "statics") return InternalForceMode::kStatics;
+  if (name == "qp") return InternalForceMode::kQp;
+  throw std::invalid_argument(std::string(who) + ": unknown internal_force_method '" + name +
+                              "' (known: reference, statics, qp)");
+}
+
 }  // namespace wbosc

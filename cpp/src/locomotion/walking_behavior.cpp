@@ -99,12 +99,7 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFacto
   dual_ = std::make_unique<WboscController>(
       *model_, std::vector<ContactSpec>{{opt_.left_foot}, {opt_.right_foot}},
       std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0}, {"body", TaskType::kOrientation, "", {2, 1, 0}, 0}}, wo);
-  if (opt_.internal_force_method == "reference") dual_->internal_force_mode = InternalForceMode::kUserReference;
-  else if (opt_.internal_force_method == "statics") dual_->internal_force_mode = InternalForceMode::kStatics;
-  else if (opt_.internal_force_method == "qp") dual_->internal_force_mode = InternalForceMode::kQp;
-  else
-    throw std::invalid_argument("WalkingOptions: unknown internal_force_method '" + opt_.internal_force_method +
-                                "' (known: reference, statics, qp)");
+  dual_->internal_force_mode = internalForceModeNamed(opt_.internal_force_method, "WalkingOptions");
   setGains(dual_->task(0), opt_.dual_gains, 0);
   setGains(dual_->task(1), opt_.dual_gains, 1);
   auto single = [&](const std::string& stance, const std::string& swing) {

@@ -65,6 +65,11 @@ struct WboscOptions {
 // kStatics: method 1 (Sec. IV-B); kQp: method 2 (the contact-force QP, eq. 11), method 1 as fallback
 enum class InternalForceMode { kOff, kUserReference, kStatics, kQp };
 
+// The behaviours' option names of the dual support's internal-force reference: "reference" (the
+// user's F_int,ref), "statics" (method 1), "qp" (method 2). Another name: std::invalid_argument
+// "<who>: unknown internal_force_method '<name>' (known: reference, statics, qp)".
+InternalForceMode internalForceModeNamed(const std::string& name, const char* who);
+
 struct LevelReport {
   int dim = 0;   // rows in the level
   int rank = 0;  // rank used by its pseudo-inverse
