@@ -258,3 +258,27 @@ def test_world_from_an_unusual_urdf_agrees_with_pinocchio(tmp_path):
     info = robots.load(str(tmp_path / "shuffled.toml"))
     worst = model_agreement(info, states=10)
     assert all(v <= 1e-8 for v in worst.values()), worst
+
+
+@needs_erd
+def test_base_box_has_the_base_inertia():
+    """The base's contact box of a world built from a URDF has the base's mass distribution: as a
+    solid of the base's mass, its inertia tensor (on its own axes) is the base's."""
+    import mujoco
+
+    from wbosc.sim.robot_mjcf import robot_mjcf
+
+    info = robots.load("bolt")
+    m = mujoco.MjModel.from_xml_string(robot_mjcf(info, info.table("world")))
+    g, b = m.geom("base_link_box").id, m.body("base_link").id
+    a, bb, c = m.geom_size[g]
+    box = m.body_mass[b] / 3 * np.array([bb * bb + c * c, a * a + c * c, a * a + bb * bb])
+
+    def mat(q):
+        out = np.zeros(9)
+        mujoco.mju_quat2Mat(out, q)
+        return out.reshape(3, 3)
+
+    Rg, Ri = mat(m.geom_quat[g]), mat(m.body_iquat[b])
+    assert np.allclose(Rg @ np.diag(box) @ Rg.T, Ri @ np.diag(m.body_inertia[b]) @ Ri.T, rtol=1e-9, atol=1e-12)
+    assert np.allclose(m.geom_pos[g], m.body_ipos[b])

@@ -153,18 +153,29 @@ def mjcf_from_urdf(info, direct_drive: dict | None = None) -> str:
     for j in torso.findall("joint") + torso.findall("freejoint"):
         torso.remove(j)
     torso.insert(0, ET.Element("freejoint", name="base"))
-    # a box around the base's inertia (contype 1: it meets the ground when the robot falls)
+    # the box of the base's mass and principal moments, on its principal axes (contype 1: it meets
+    # the ground when the robot falls): half-sizes a_i = sqrt(3 (I_1 + I_2 + I_3 - 2 I_i) / (2 m))
     inertial = torso.find("inertial")
     mass = float(inertial.get("mass")) if inertial is not None else 0.0
     if inertial is not None and mass > 0:
-        I = np.array([float(x) for x in (inertial.get("diaginertia") or "0 0 0").split()])
         if inertial.get("fullinertia"):
             F = [float(x) for x in inertial.get("fullinertia").split()]
-            I = np.linalg.eigvalsh(np.array([[F[0], F[3], F[4]], [F[3], F[1], F[5]], [F[4], F[5], F[2]]]))
-        # the box of the same mass and principal moments (clipped to a sensible size)
-        s = np.clip(np.sqrt(np.maximum(6.0 / mass * (I.sum() / 2 - I), 0.0)) / 2, 0.01, 0.5)
-        ET.SubElement(torso, "geom", name=f"{base}_box", type="box", size=_vec(s), pos=inertial.get("pos", "0 0 0"),
-                      quat=inertial.get("quat", "1 0 0 0"), contype="1", conaffinity="0", mass="0")
+            I = np.array([[F[0], F[3], F[4]], [F[3], F[1], F[5]], [F[4], F[5], F[2]]])
+        else:
+            I = np.diag([float(x) for x in inertial.get("diaginertia", "0 0 0").split()])
+        moments, axes = np.linalg.eigh(I)
+        if np.linalg.det(axes) < 0:
+            axes[:, 0] = -axes[:, 0]
+        half = np.clip(np.sqrt(np.maximum(3.0 * (moments.sum() / 2 - moments) / mass, 0.0)), 0.01, 0.5)
+        w = math.sqrt(max(1.0 + np.trace(axes), 1e-12)) / 2  # the axes' rotation as a quaternion
+        if w > 1e-3:
+            quat = [w, (axes[2, 1] - axes[1, 2]) / (4 * w), (axes[0, 2] - axes[2, 0]) / (4 * w),
+                    (axes[1, 0] - axes[0, 1]) / (4 * w)]
+            box = dict(quat=_vec(quat))
+        else:  # a rotation by about pi: MuJoCo takes the axes themselves
+            box = dict(xyaxes=_vec(np.r_[axes[:, 0], axes[:, 1]]))
+        ET.SubElement(torso, "geom", name=f"{base}_box", type="box", size=_vec(half), pos=inertial.get("pos", "0 0 0"),
+                      contype="1", conaffinity="0", mass="0", **box)
     # what the video shows of the links: a capsule from each body's origin to each child's (no
     # contact, no mass: the inertials are the URDF's)
     r_vis = 0.8 * meta["foot_sphere_radius"]
