@@ -7,8 +7,9 @@ description: a free joint on the base, a contact sphere of ``[feet] radius`` cen
 point with a site of the foot frame's name (the contact switch), the IMU site, the motion-capture
 marker sites, the joints' armature (the reflected rotor inertia) and, for direct drives, their
 damping and friction. The URDF's visual and collision elements are dropped: meshes are optional,
-and the only contacts are the feet's and the torso's (a box around the base's inertia, for the
-fall test's ground contact). Units SI.
+and the only contacts are the feet's and the base's (the box of the base's mass and principal
+moments, on its principal axes: it meets the ground in a fall). Each link is drawn as a capsule
+to its children (no contact, no mass). Units SI.
 """
 from __future__ import annotations
 
