@@ -7,7 +7,6 @@ import sys
 import numpy as np
 import pytest
 
-import wbosc
 from wbosc import robots
 from wbosc.errors import InputError
 from wbosc.models import example_robot_data_dir

@@ -92,3 +92,12 @@ def contact_metrics(log: dict, world: dict, mass: float, torque_limit, seed: int
     at_limit = np.any(np.abs(tau) >= 0.999 * limit[None, :], axis=1)
     return {"friction_cone_use_max": use_max, "foot_slip_total_m": slip,
             "time_at_torque_limit_s": float(np.count_nonzero(at_limit) * dt)}
+
+
+def run_contact_metrics(log: dict, world: dict, robot, torque_limit, seed: int = 0) -> dict:
+    """contact_metrics for a run of `robot` (a ModelInfo, name or description path): its mass from
+    its model."""
+    from . import robots
+
+    info = robots.load(robot)
+    return contact_metrics(log, world, info.robot_model(tracked_frames=[]).total_mass, torque_limit, seed)

@@ -403,12 +403,10 @@ def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
         metrics["terrain"] = LAST_WORLD["config"]["terrain"]["type"]
         metrics.update(crossing(log, LAST_WORLD["config"]["terrain"], standing_height=_standing_height(cfg.robot)))
     metrics["time_outside_map_s"] = time_outside_map(log, LAST_WORLD["config"]["terrain"])
-    from ..contact_metrics import contact_metrics
+    from ..contact_metrics import run_contact_metrics
 
-    info = robots.load(cfg.robot)
-    limit = dict(defaults(info), **params)["torque_limit"]
-    metrics.update(contact_metrics(log, LAST_WORLD["config"], info.robot_model(tracked_frames=[]).total_mass, limit,
-                                   cfg.seed))
+    limit = dict(defaults(robots.load(cfg.robot)), **params)["torque_limit"]
+    metrics.update(run_contact_metrics(log, LAST_WORLD["config"], cfg.robot, limit, cfg.seed))
     metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
 

@@ -196,11 +196,10 @@ def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
                                     params={**params, "state": state}, quiet=quiet, robot=cfg.robot)
     metrics = dict(experiment="stand", seed=cfg.seed, state_source=state,
                    **metrics_from_log(log, timing, fell, stand_config(cfg.robot)["support_time"]))
-    from ..contact_metrics import contact_metrics
+    from ..contact_metrics import run_contact_metrics
 
-    info = robots.load(cfg.robot)
-    metrics.update(contact_metrics(log, LAST_WORLD["config"], info.robot_model(tracked_frames=[]).total_mass,
-                                   dict(defaults(info), **params)["torque_limit"], cfg.seed))
+    metrics.update(run_contact_metrics(log, LAST_WORLD["config"], cfg.robot,
+                                       dict(defaults(cfg.robot), **params)["torque_limit"], cfg.seed))
     metrics["truth_used_by_robot"] = state == "truth"
     if state == "truth":
         metrics["note"] = "COMPARISON RUN: the controller used the simulator's true state, not the estimator"

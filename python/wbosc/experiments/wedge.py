@@ -173,11 +173,10 @@ def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
                    internal_force_gain=eff["internal_force_gain"] if eff["internal_force_feedback"] else 0.0,
                    **wedge_metrics(log, timing, fell, stand.stand_config(cfg.robot)["support_time"]))
     metrics["truth_used_by_robot"] = state == "truth"
-    from ..contact_metrics import contact_metrics
+    from ..contact_metrics import run_contact_metrics
 
-    info = robots.load(cfg.robot)
-    metrics.update(contact_metrics(log, LAST_WORLD["config"], info.robot_model(tracked_frames=[]).total_mass,
-                                   stand.defaults(info)["torque_limit"], cfg.seed))
+    metrics.update(run_contact_metrics(log, LAST_WORLD["config"], cfg.robot, stand.defaults(cfg.robot)["torque_limit"],
+                                       cfg.seed))
     metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])
 
