@@ -54,6 +54,9 @@ add_library(wbosc SHARED
   cpp/src/control/task.cpp
   cpp/src/control/wbosc_controller.cpp
   cpp/src/control/contact_force_qp.cpp
+  cpp/src/control/whole_body_controller.cpp
+  cpp/src/control/qp_controller.cpp
+  cpp/src/control/dense_qp.cpp
   cpp/src/estimation/state_estimator.cpp
   cpp/src/behavior/stand_behavior.cpp
   cpp/src/planning/phase_space_planner.cpp
@@ -71,6 +74,17 @@ target_include_directories(wbosc PUBLIC
   $<INSTALL_INTERFACE:${WBOSC_PKG_DIR}/include>)
 target_link_libraries(wbosc PUBLIC Eigen3::Eigen PRIVATE pinocchio::pinocchio_default pinocchio::pinocchio_parsers
                       eiquadprog::eiquadprog)
+# ProxSuite (the proxsuite wheel, header-only, same prefix): the QP controller's second solver
+# (dense_qp.hpp, qp_solver = "proxsuite"). Its headers only; without them the build has eiquadprog alone.
+find_path(WBOSC_PROXSUITE_INCLUDE proxsuite/proxqp/dense/dense.hpp HINTS "${WBOSC_CMEEL_PREFIX}/include" NO_DEFAULT_PATH)
+if(WBOSC_PROXSUITE_INCLUDE)
+  message(STATUS "wbosc: ProxSuite headers in ${WBOSC_PROXSUITE_INCLUDE}")
+  target_sources(wbosc PRIVATE cpp/src/control/dense_qp_proxsuite.cpp)
+  target_include_directories(wbosc PRIVATE "${WBOSC_PROXSUITE_INCLUDE}")
+  target_compile_definitions(wbosc PRIVATE WBOSC_WITH_PROXSUITE)
+else()
+  message(STATUS "wbosc: no ProxSuite headers: the QP controller builds with eiquadprog only")
+endif()
 # -fno-semantic-interposition: calls between the library's own functions may be inlined (they
 # would otherwise go through the PLT in case another library interposes them; nothing does).
 target_compile_options(wbosc PRIVATE -Wall -Wextra -fno-semantic-interposition)

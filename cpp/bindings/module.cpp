@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "wbosc/control/qp_controller.hpp"
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/conventions.hpp"
 #include "wbosc/estimation/state_estimator.hpp"
@@ -123,7 +124,7 @@ const char* modeToString(wbosc::InternalForceMode m) {
   return "?";
 }
 
-std::map<std::string, std::vector<double>> benchTick(wbosc::RobotModel& m, wbosc::WboscController& c,
+std::map<std::string, std::vector<double>> benchTick(wbosc::RobotModel& m, wbosc::WholeBodyController& c,
                                                      const Eigen::VectorXd& q, const Eigen::VectorXd& v, int n) {
   if (m.update(q, v) != wbosc::Status::kOk || c.compute(m) != wbosc::Status::kOk)
     throw std::invalid_argument("bench_tick: the state or the controller is invalid");
@@ -144,6 +145,61 @@ const char* methodToString(wbosc::SymmetricPseudoInverse::Method m) {
     case M::kEigen: return "eigen";
   }
   return "?";
+}
+
+// The WholeBodyController interface, bound on each controller class (both families share it).
+template <class C>
+void bindWholeBodyController(nb::class_<C>& cls) {
+  using wbosc::Task;
+  cls.def_prop_ro("num_tasks", &C::numTasks)
+      .def_prop_ro("num_actuated", &C::numActuated)
+      .def_prop_ro("num_contacts", &C::numContacts)
+      .def_prop_ro("num_internal_forces", &C::numInternalForces)
+      .def(
+          "task", [](C& c, const std::string& name) -> Task& { return c.task(c.taskIndex(name)); },
+          nb::rv_policy::reference_internal, "name"_a)
+      .def_prop_ro("task_names",
+                   [](const C& c) {
+                     std::vector<std::string> out;
+                     for (int i = 0; i < c.numTasks(); ++i) out.push_back(c.task(i).name());
+                     return out;
+                   })
+      .def("compute", &C::compute, "model"_a,
+           "One tick on an updated model; returns a Status (the command is safe on failure).")
+      .def("reset_integrals", &C::resetIntegrals)
+      .def_prop_rw(
+          "internal_force_mode", [](const C& c) { return std::string(modeToString(c.internal_force_mode)); },
+          [](C& c, const std::string& m) {
+            const auto mode = modeFromString(m);
+            if (mode != wbosc::InternalForceMode::kOff && c.numInternalForces() == 0)
+              throw nb::value_error("internal forces need at least two contacts");
+            c.internal_force_mode = mode;
+          })
+      .def_prop_rw(
+          "internal_force_reference", [](const C& c) { return Eigen::VectorXd(c.internal_force_reference); },
+          [](C& c, const Eigen::VectorXd& v) { assignSized(c.internal_force_reference, v, "internal_force_reference"); })
+      .def_prop_rw(
+          "internal_force_gain", [](const C& c) { return c.internal_force_gain; },
+          [](C& c, double g) { c.internal_force_gain = g; })
+      .def_prop_rw(
+          "internal_force_feedback", [](const C& c) { return c.internal_force_feedback; },
+          [](C& c, bool b) { c.internal_force_feedback = b; })
+      .def_prop_rw(
+          "measured_joint_torque", [](const C& c) { return Eigen::VectorXd(c.measured_joint_torque); },
+          [](C& c, const Eigen::VectorXd& v) { assignSized(c.measured_joint_torque, v, "measured_joint_torque"); })
+      .def_prop_ro("torque", [](const C& c) { return Eigen::VectorXd(c.torque()); })
+      .def_prop_ro("predicted_reaction_forces", [](const C& c) { return Eigen::VectorXd(c.predictedReactionForces()); })
+      .def_prop_ro("predicted_internal_forces", [](const C& c) { return Eigen::VectorXd(c.predictedInternalForces()); })
+      .def_prop_ro("measured_internal_forces", [](const C& c) { return Eigen::VectorXd(c.measuredInternalForces()); })
+      .def_prop_ro("friction_margin", [](const C& c) { return Eigen::VectorXd(c.frictionMargin()); })
+      .def_prop_ro("contact_violations", &C::contactViolations)
+      .def_prop_ro("saturated_joints", &C::saturatedJoints)
+      .def_prop_ro("rank_deficit", &C::rankDeficit)
+      .def_prop_ro("last_status", &C::lastStatus)
+      .def("transition_force", [](const C& c, int contact) {
+        if (contact < 0 || contact >= c.numContacts()) throw nb::index_error("contact index out of range");
+        return Eigen::Vector3d(c.transitionForce(contact));
+      }, "contact"_a, "The contact's reaction force from this controller's last torque (f_dual->single of eq. 2).");
 }
 
 }  // namespace
@@ -352,44 +408,11 @@ NB_MODULE(_core, mod) {
       .def_rw("contact_qp", &WboscOptions::contact_qp);
 
   using wbosc::WboscController;
-  nb::class_<WboscController>(mod, "WboscController", "Prioritized contact-consistent WBOSC with internal forces.")
-      .def(nb::init<const RobotModel&, std::vector<ContactSpec>, std::vector<TaskSpec>, WboscOptions>(), "model"_a,
-           "contacts"_a, "tasks"_a, "options"_a = WboscOptions())
-      .def_prop_ro("num_tasks", &WboscController::numTasks)
-      .def_prop_ro("num_levels", &WboscController::numLevels)
-      .def_prop_ro("num_internal_forces", &WboscController::numInternalForces)
-      .def(
-          "task", [](WboscController& c, const std::string& name) -> Task& { return c.task(c.taskIndex(name)); },
-          nb::rv_policy::reference_internal, "name"_a)
-      .def_prop_ro("task_names",
-                   [](const WboscController& c) {
-                     std::vector<std::string> out;
-                     for (int i = 0; i < c.numTasks(); ++i) out.push_back(c.task(i).name());
-                     return out;
-                   })
-      .def("compute", &WboscController::compute, "model"_a,
-           "One tick on an updated model; returns a Status (the command is safe on failure).")
-      .def("reset_integrals", &WboscController::resetIntegrals)
-      .def_prop_rw(
-          "internal_force_mode", [](const WboscController& c) { return std::string(modeToString(c.internal_force_mode)); },
-          [](WboscController& c, const std::string& m) {
-            const auto mode = modeFromString(m);
-            if (mode != wbosc::InternalForceMode::kOff && c.numInternalForces() == 0)
-              throw nb::value_error("internal forces need at least two contacts");
-            c.internal_force_mode = mode;
-          })
-      .def_prop_rw(
-          "internal_force_reference", [](const WboscController& c) { return Eigen::VectorXd(c.internal_force_reference); },
-          [](WboscController& c, const Eigen::VectorXd& v) {
-            assignSized(c.internal_force_reference, v, "internal_force_reference");
-          })
-      .def_rw("internal_force_gain", &WboscController::internal_force_gain)
-      .def_rw("internal_force_feedback", &WboscController::internal_force_feedback)
-      .def_prop_rw(
-          "measured_joint_torque", [](const WboscController& c) { return Eigen::VectorXd(c.measured_joint_torque); },
-          [](WboscController& c, const Eigen::VectorXd& v) {
-            assignSized(c.measured_joint_torque, v, "measured_joint_torque");
-          })
+  nb::class_<WboscController> wbc(mod, "WboscController", "Prioritized contact-consistent WBOSC with internal forces.");
+  wbc.def(nb::init<const RobotModel&, std::vector<ContactSpec>, std::vector<TaskSpec>, WboscOptions>(), "model"_a,
+          "contacts"_a, "tasks"_a, "options"_a = WboscOptions());
+  bindWholeBodyController(wbc);
+  wbc.def_prop_ro("num_levels", &WboscController::numLevels)
       .def_prop_rw(
           "torque_limit", [](WboscController& c) { return Eigen::VectorXd(c.options().torque_limit); },
           [](WboscController& c, const Eigen::VectorXd& v) {
@@ -397,25 +420,14 @@ NB_MODULE(_core, mod) {
             if (v.size() != 0 && (v.array() <= 0).any()) throw nb::value_error("torque_limit must be positive");
             c.options().torque_limit = v;
           })
-      .def_prop_ro("torque", [](const WboscController& c) { return Eigen::VectorXd(c.torque()); })
       .def_prop_ro("task_torque", [](const WboscController& c) { return Eigen::VectorXd(c.taskTorque()); })
       .def_prop_ro("internal_torque", [](const WboscController& c) { return Eigen::VectorXd(c.internalTorque()); })
-      .def_prop_ro("predicted_reaction_forces",
-                   [](const WboscController& c) { return Eigen::VectorXd(c.predictedReactionForces()); })
-      .def_prop_ro("predicted_internal_forces",
-                   [](const WboscController& c) { return Eigen::VectorXd(c.predictedInternalForces()); })
-      .def_prop_ro("measured_internal_forces",
-                   [](const WboscController& c) { return Eigen::VectorXd(c.measuredInternalForces()); })
-      .def_prop_ro("friction_margin", [](const WboscController& c) { return Eigen::VectorXd(c.frictionMargin()); })
-      .def_prop_ro("contact_violations", &WboscController::contactViolations)
-      .def_prop_ro("saturated_joints", &WboscController::saturatedJoints)
       .def_prop_ro("level_ranks",
                    [](const WboscController& c) {
                      std::vector<std::pair<int, int>> out;
                      for (const auto& l : c.levels()) out.emplace_back(l.dim, l.rank);
                      return out;
                    })
-      .def_prop_ro("last_status", &WboscController::lastStatus)
       .def_prop_ro("contact_qp_status",
                    [](const WboscController& c) { return std::string(wbosc::toString(c.contactForceQpStatus())); },
                    "qp mode: the last solve's status (optimal, infeasible, max_iterations, failed, non_finite, not_run)")
@@ -428,10 +440,6 @@ NB_MODULE(_core, mod) {
                    }, "qp mode: F_r,ref of the last optimal solve (3k, robot on environment, N)")
       .def_prop_ro("contact_qp_iterations",
                    [](const WboscController& c) { return c.numInternalForces() ? c.contactForceQp().iterations() : 0; })
-      .def("transition_force", [](const WboscController& c, int contact) {
-        if (contact < 0 || contact >= c.contacts().numContacts()) throw nb::index_error("contact index out of range");
-        return Eigen::Vector3d(c.transitionForce(contact));
-      }, "contact"_a, "f_dual->single of eq. 2: the contact's reaction force from this controller's last torque.")
       .def(
           "inspect",
           [](const WboscController& c, const RobotModel& model) {
@@ -466,6 +474,52 @@ NB_MODULE(_core, mod) {
             return d;
           },
           "model"_a, "All quantities of the last tick as NumPy arrays (allocates; not for the hot path).");
+
+  using wbosc::QpControllerOptions;
+  nb::class_<QpControllerOptions> qpo(mod, "QpControllerOptions", "The QP whole-body controller's options (qp_controller.hpp).");
+  qpo.def(nb::init<>());
+#define F(name) qpo.def_rw(#name, &QpControllerOptions::name);
+  F(dt) F(torque_limit) F(hold_ticks) F(solver) F(max_iterations) F(solver_tolerance) F(friction_facets)
+  F(min_normal_force) F(max_normal_force) F(level_weight_ratio) F(acceleration_regularization) F(friction_weight)
+  F(internal_force_weight) F(force_regularization)
+#undef F
+
+  using wbosc::QpController;
+  nb::class_<QpController> qpc(mod, "QpController",
+                               "Whole-body control by one weighted QP over accelerations and contact forces, with friction "
+                               "cones, torque limits and contact switching by normal-force bounds (qp_controller.hpp).");
+  qpc.def(nb::init<const RobotModel&, std::vector<ContactSpec>, std::vector<TaskSpec>, QpControllerOptions>(), "model"_a,
+          "contacts"_a, "tasks"_a, "options"_a = QpControllerOptions());
+  bindWholeBodyController(qpc);
+  qpc.def("set_normal_force_scale",
+          [](QpController& c, int contact, double scale) {
+            if (contact < 0 || contact >= c.numContacts()) throw nb::index_error("contact index out of range");
+            if (!(scale >= 0.0 && scale <= 1.0)) throw nb::value_error("normal force scale must be in [0, 1]");
+            c.setNormalForceScale(contact, scale);
+          }, "contact"_a, "scale"_a, "Bound the contact's normal force by scale x max_normal_force (contact switching).")
+      .def("normal_force_scale", &QpController::normalForceScale, "contact"_a)
+      .def_prop_ro("accelerations", [](const QpController& c) { return Eigen::VectorXd(c.accelerations()); })
+      .def_prop_ro("qp_status", [](const QpController& c) { return std::string(wbosc::toString(c.qpStatus())); },
+                   "the full QP's status this tick (optimal, infeasible, max_iterations, failed, non_finite, not_run)")
+      .def_prop_ro("fallback", &QpController::fallback, "True if the tick used the equality-only QP")
+      .def_prop_ro("iterations", &QpController::iterations)
+      .def_prop_ro("solver", [](const QpController& c) { return std::string(c.solverName()); })
+      .def_prop_ro("num_variables", &QpController::numVariables)
+      .def_prop_ro("num_equalities", &QpController::numEqualities)
+      .def_prop_ro("num_inequalities", &QpController::numInequalities)
+      .def(
+          "problem",
+          [](const QpController& c) {
+            nb::dict d;
+            d["H"] = Eigen::MatrixXd(c.hessian());
+            d["g"] = Eigen::VectorXd(c.gradient());
+            d["E"] = Eigen::MatrixXd(c.equalityMatrix());
+            d["e"] = Eigen::VectorXd(c.equalityVector());
+            d["C"] = Eigen::MatrixXd(c.inequalityMatrix());
+            d["c"] = Eigen::VectorXd(c.inequalityVector());
+            return d;
+          },
+          "The last tick's QP: min ½xᵀHx + gᵀx s.t. E x + e = 0, C x + c >= 0 (allocates).");
 
   nb::module_ conv = mod.def_submodule("conventions", "MuJoCo <-> Pinocchio floating-base conventions");
   namespace c = wbosc::conventions;

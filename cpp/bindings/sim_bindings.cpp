@@ -343,7 +343,7 @@ void bindSim(nb::module_& mod) {
   F(urdf) F(armature) F(left_foot) F(right_foot) F(led_pattern) F(kp) F(ki) F(kd) F(com_height)
   F(internal_force) F(internal_force_gain) F(internal_force_feedback) F(internal_force_method) F(torque_limit)
   F(release_time) F(dt) F(estimator_lambda) F(use_truth_state) F(ellipse_ax) F(ellipse_az) F(ellipse_period)
-  F(ellipse_start) F(left_normal) F(right_normal) F(friction) F(faults)
+  F(ellipse_start) F(left_normal) F(right_normal) F(friction) F(faults) F(controller) F(qp)
 #undef F
 
   using wbosc::StandBehavior;
@@ -485,7 +485,7 @@ void bindSim(nb::module_& mod) {
   wo.def(nb::init<>());
 #define F(name) wo.def_rw(#name, &WalkingOptions::name);
   F(urdf) F(left_foot) F(right_foot) F(step_strategy) F(internal_force_method) F(armature) F(timing) F(replanning) F(foot_choice) F(dcm) F(swing) F(planner) F(estimator) F(terrain) F(terrain_options) F(dual_gains)
-  F(single_gains) F(torque_limit_stance) F(dt) F(foot_radius) F(first_swing_left) F(faults)
+  F(single_gains) F(torque_limit_stance) F(dt) F(foot_radius) F(first_swing_left) F(faults) F(controller) F(qp) F(friction)
 #undef F
   nb::class_<wbosc::WalkingBehavior>(mod, "WalkingBehavior", "Robot software of the stepping experiments.")
       .def(nb::init<WalkingOptions>(), "options"_a)

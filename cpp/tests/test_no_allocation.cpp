@@ -2,6 +2,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <utility>
@@ -10,6 +11,7 @@
 #include "alloc_counter.hpp"
 #include "check.hpp"
 #include "wbosc/behavior/fault_monitor.hpp"
+#include "wbosc/control/qp_controller.hpp"
 #include "wbosc/control/wbosc_controller.hpp"
 #include "wbosc/estimation/state_estimator.hpp"
 #include "wbosc/locomotion/walking_behavior.hpp"
@@ -133,6 +135,70 @@ int main() {
   CHECK(qp_fallbacks == 100);
   CHECK(tick_allocations == 0);
   CHECK(single.torque().allFinite());
+
+  // ---- the QP controller: dual support with torque limits and a contact released by its force
+  // bound, single support with the paper's task set, an infeasible problem (the equality-only
+  // fallback), and the error path. With eiquadprog (the default solver) nothing allocates; ProxSuite
+  // 0.8's dense update() allocates (its count is printed, not asserted: a property of ProxSuite,
+  // and why eiquadprog is the shipped default, docs/benchmarks.md)
+  {
+    wbosc::QpControllerOptions qo;
+    qo.torque_limit = Eigen::VectorXd::Constant(6, 150.0);
+    std::vector<std::unique_ptr<wbosc::QpController>> qps;
+    for (const char* solver : {"eiquadprog", "proxsuite"}) {
+      qo.solver = solver;
+      qps.push_back(std::make_unique<wbosc::QpController>(model, std::vector<wbosc::ContactSpec>{{"lfoot"}, {"rfoot"}},
+                                                           dual_tasks, qo));
+      qps.push_back(std::make_unique<wbosc::QpController>(model, std::vector<wbosc::ContactSpec>{{"lfoot"}}, single_tasks, qo));
+    }
+    wbosc::QpControllerOptions tight = qo;
+    tight.solver = "eiquadprog";
+    tight.torque_limit = Eigen::VectorXd::Constant(6, 0.5);  // with 5 kN under each foot: always the fallback
+    tight.min_normal_force = 5000.0;
+    tight.max_normal_force = 6000.0;
+    auto infeasible = std::make_unique<wbosc::QpController>(model, std::vector<wbosc::ContactSpec>{{"lfoot"}, {"rfoot"}},
+                                                             dual_tasks, tight);
+    qps.push_back(std::move(infeasible));
+    qps[0]->internal_force_feedback = true;
+    qps[0]->internal_force_gain = 1.0;
+    qps[2]->internal_force_mode = wbosc::InternalForceMode::kQp;
+    for (auto& c : qps) CHECK(c->compute(model) == wbosc::Status::kOk);  // first ticks outside the counted scope
+    int optimal = 0, fallbacks = 0, ok = 0;
+    long qp_allocations = -1;
+    long per_qp[5] = {0, 0, 0, 0, 0};
+    {
+      alloc_counter::Scope scope;
+      for (int k = 0; k < 100; ++k) {
+        q[7 + k % 6] += 0.0005;
+        v[k % model.nv()] = 0.05 * (k % 7);
+        (void)model.update(q, v);
+        qps[0]->setNormalForceScale(1, 1.0 - 0.01 * k);  // the right foot released over the ticks
+        qps[0]->measured_joint_torque = qps[0]->torque();
+        for (std::size_t i = 0; i < qps.size(); ++i) {
+          const long before = alloc_counter::count();
+          ok += qps[i]->compute(model) == wbosc::Status::kOk;
+          per_qp[i] += alloc_counter::count() - before;
+          if (i + 1 < qps.size()) optimal += qps[i]->qpStatus() == wbosc::QpStatus::kOptimal;
+        }
+        fallbacks += qps.back()->fallback();
+      }
+      qps[1]->task(0).desired_position[0] = std::nan("");
+      ok += qps[1]->compute(model) == wbosc::Status::kOk;  // error path: safe command, no allocation
+      qp_allocations = scope.allocations();
+    }
+    std::printf("allocations in %d QP controller ticks: %ld (ok %d, optimal %d of %d, fallbacks %d)\n",
+                100 * static_cast<int>(qps.size()) + 1, qp_allocations, ok, optimal, 100 * static_cast<int>(qps.size() - 1),
+                fallbacks);
+    std::printf("  per controller: eiquadprog dual %ld, single %ld; proxsuite dual %ld, single %ld; fallback %ld\n", per_qp[0],
+                per_qp[1], per_qp[2], per_qp[3], per_qp[4]);
+    CHECK(qp_allocations == per_qp[2] + per_qp[3]);  // only ProxSuite's
+    CHECK(per_qp[0] == 0 && per_qp[1] == 0 && per_qp[4] == 0);
+    CHECK(ok == 100 * static_cast<int>(qps.size()));
+    CHECK(optimal == 100 * static_cast<int>(qps.size() - 1));
+    CHECK(fallbacks == 100);
+    CHECK(qps[1]->torque().allFinite());
+    for (int j = 0; j < 6; ++j) CHECK(std::abs(qps.back()->torque()[j]) <= 0.5);
+  }
 
   // ---- the estimator (Appendix C): gyro samples, mocap frames (fit, outlier pass, quaternion by
   // certified power iteration, gyro replay) and the per-tick base state, at the loop's rates

@@ -37,10 +37,10 @@ StandBehavior::StandBehavior(StandOptions options) : opt_(std::move(options)) {
   WboscOptions wo;
   wo.dt = opt_.dt;
   wo.torque_limit = opt_.torque_limit;
-  controller_ = std::make_unique<WboscController>(
-      *model_,
+  controller_ = makeController(
+      controllerNamed(opt_.controller, "StandOptions"), *model_,
       std::vector<ContactSpec>{{opt_.left_foot, opt_.left_normal, opt_.friction}, {opt_.right_foot, opt_.right_normal, opt_.friction}},
-      tasks, wo);
+      tasks, wo, opt_.qp);
   Task& com = controller_->task(0);
   Task& body = controller_->task(1);
   com.kp << opt_.kp[0], opt_.kp[1];

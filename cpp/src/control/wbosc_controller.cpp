@@ -65,15 +65,7 @@ WboscController::WboscController(const RobotModel& model, std::vector<ContactSpe
   else qp_ = std::make_unique<ContactForceQp>(k, options_.contact_qp);
 }
 
-int WboscController::taskIndex(const std::string& name) const {
-  for (int i = 0; i < numTasks(); ++i)
-    if (tasks_[static_cast<std::size_t>(i)].name() == name) return i;
-  std::string known;
-  for (const auto& t : tasks_) known += (known.empty() ? "" : ", ") + t.name();
-  throw std::invalid_argument("unknown task '" + name + "' (tasks: " + known + ")");
-}
-
-void WboscController::resetIntegrals() {
+void WboscController::resetIntegrals() noexcept {
   for (auto& t : tasks_) t.resetIntegral();
 }
 

@@ -96,19 +96,21 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFacto
   WboscOptions wo;
   wo.dt = opt_.dt;
   wo.torque_limit = opt_.torque_limit_stance;
-  dual_ = std::make_unique<WboscController>(
-      *model_, std::vector<ContactSpec>{{opt_.left_foot}, {opt_.right_foot}},
-      std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0}, {"body", TaskType::kOrientation, "", {2, 1, 0}, 0}}, wo);
+  const ControllerKind kind = controllerNamed(opt_.controller, "WalkingOptions");
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  dual_ = makeController(
+      kind, *model_, std::vector<ContactSpec>{{opt_.left_foot, up, opt_.friction}, {opt_.right_foot, up, opt_.friction}},
+      std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0}, {"body", TaskType::kOrientation, "", {2, 1, 0}, 0}}, wo,
+      opt_.qp);
   dual_->internal_force_mode = internalForceModeNamed(opt_.internal_force_method, "WalkingOptions");
   setGains(dual_->task(0), opt_.dual_gains, 0);
   setGains(dual_->task(1), opt_.dual_gains, 1);
   auto single = [&](const std::string& stance, const std::string& swing) {
-    auto c = std::make_unique<WboscController>(
-        *model_, std::vector<ContactSpec>{{stance}},
-        std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0},
-                              {"body", TaskType::kOrientation, "", {1, 0}, 0},
-                              {"swing", TaskType::kFramePosition, swing, {0, 1, 2}, 0}},
-        wo);
+    auto c = makeController(kind, *model_, std::vector<ContactSpec>{{stance, up, opt_.friction}},
+                            std::vector<TaskSpec>{{"com", TaskType::kCom, "", {2}, 0},
+                                                  {"body", TaskType::kOrientation, "", {1, 0}, 0},
+                                                  {"swing", TaskType::kFramePosition, swing, {0, 1, 2}, 0}},
+                            wo, opt_.qp);
     setGains(c->task(0), opt_.single_gains, 0);
     setGains(c->task(1), opt_.single_gains, 1);
     setGains(c->task(2), opt_.single_gains, 3);
@@ -176,7 +178,7 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
       const double clearance = std::max(0.0, terrain_->maxGround(x - r, x + r, y - 0.05, y + 0.05) - terrain_->ground(x, y));
       swing_.lift(start, std::max(opt_.swing.lift_height, clearance + opt_.swing.clearance));
       swing_.setLiftShift(SwingTrajectory::riserShift(*terrain_, start, opt_.swing.path_clearance, opt_.foot_radius));
-      WboscController& c = swing_left_ ? *single_right_ : *single_left_;
+      WholeBodyController& c = swing_left_ ? *single_right_ : *single_left_;
       c.resetIntegrals();
       break;
     }
@@ -371,11 +373,20 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   // ---- the controller of the phase
   const Eigen::Vector3d com = model_->comPosition();
   const double z_des = terrain_->comSurface().height(com[0], com[1]);
-  WboscController* c = dual_.get();
+  WholeBodyController* c = dual_.get();
+  // the transitions' weight of the foot that lifts (1 -> 0) or lands (0 -> 1)
   double w = 0.0;
-  if (phase_ == WalkPhase::kStartup || phase_ == WalkPhase::kDual) {
+  if (phase_ == WalkPhase::kLiftTransition) w = std::clamp(1.0 - t / opt_.timing.transition, 0.0, 1.0);
+  if (phase_ == WalkPhase::kLandTransition) w = std::clamp(t / opt_.timing.transition, 0.0, 1.0);
+  const bool transition = phase_ == WalkPhase::kLiftTransition || phase_ == WalkPhase::kLandTransition;
+  // a controller that switches contacts by force bounds keeps both feet through the transitions,
+  // the lifting or landing foot's normal force bounded by w of its maximum (WBLC's relaxed contact)
+  const bool bounded = transition && dual_->switchesByForceBounds();
+  if (phase_ == WalkPhase::kStartup || phase_ == WalkPhase::kDual || bounded) {
     dual_->task(0).desired_position[0] = z_des;
     dual_->task(1).desired_rotation = Eigen::AngleAxisd(yaw_ref_, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    dual_->setNormalForceScale(0, bounded && swing_left_ ? w : 1.0);
+    dual_->setNormalForceScale(1, bounded && !swing_left_ ? w : 1.0);
   } else {
     c = swing_left_ ? single_right_.get() : single_left_.get();
     c->task(0).desired_position[0] = z_des;
@@ -383,8 +394,6 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
     c->task(1).desired_rotation = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     Task& swing = c->task(2);
     swingReference(time, swing);
-    if (phase_ == WalkPhase::kLiftTransition) w = std::clamp(1.0 - t / opt_.timing.transition, 0.0, 1.0);
-    if (phase_ == WalkPhase::kLandTransition) w = std::clamp(t / opt_.timing.transition, 0.0, 1.0);
     swing.feedforward_force = w * transition_force_;  // f_trans = w f_dual->single (eq. 1)
     telemetry_.segment<3>(T::kSwingDesired) = swing.desired_position;
     telemetry_.segment<3>(T::kSwingTarget) = target_;
@@ -405,7 +414,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   writeTelemetry(*c, status, w, z_des);
 }
 
-void WalkingBehavior::writeTelemetry(const WboscController& c, Status status, double weight, double z_des) noexcept {
+void WalkingBehavior::writeTelemetry(const WholeBodyController& c, Status status, double weight, double z_des) noexcept {
   namespace T = walk_telemetry;
   const StateEstimator& e = state_->estimator();
   telemetry_[T::kPhase] = static_cast<double>(phase_);
@@ -420,9 +429,7 @@ void WalkingBehavior::writeTelemetry(const WboscController& c, Status status, do
   telemetry_[T::kReleased] = released_ ? 1.0 : 0.0;
   telemetry_[T::kEstimatorStatus] = static_cast<double>(e.status());
   telemetry_.segment<3>(T::kSwingFoot) = model_->framePosition(swingFootFrame());
-  int deficit = 0;
-  for (const auto& l : c.levels()) deficit += l.dim - l.rank;
-  telemetry_[T::kRankDeficit] = deficit;
+  telemetry_[T::kRankDeficit] = c.rankDeficit();
   telemetry_[T::kPositionInnovation] = e.positionInnovation().head<2>().norm();
   telemetry_[T::kVelocityInnovation] = e.velocityInnovation().head<2>().norm();
   telemetry_[T::kSwingXyFraction] = swing_.xyFraction();

@@ -81,7 +81,7 @@ def start_pose(info, base_height=None, foot_y=None, shift=None):
 # y values; paper_* and eigenvalues_* are Table II's values, kept for the stability check).
 ROBOT_TABLES = {"timing": "timing", "replanning": "replanning", "foot_choice": "foot_choice", "dcm": "dcm", "swing": "swing",
                "terrain_perception": "terrain_options", "estimator": "estimator", "planner": "planner.params",
-                "fault_monitor": "faults"}
+                "fault_monitor": "faults", "qp": "qp"}
 _PLANNER_PAIRS = {"kappa", "t_prime"}
 _PLANNER_REFERENCE = {"paper_kappa", "paper_t_prime", "eigenvalues_x", "eigenvalues_y"}
 # The stepping's --param names and the field each sets (group as in ROBOT_TABLES' values; "" for
@@ -97,6 +97,7 @@ STEPPING_PARAMS = {
     "pivot_at_footstep": ("planner", "pivot_at_footstep"),
     "step_strategy": ("", "step_strategy"),
     "internal_force_method": ("", "internal_force_method"),
+    "controller": ("", "controller"), "controller_friction": ("", "friction"), "qp_solver": ("qp", "solver"),
     **{f"dcm_{n}": ("dcm", n) for n in ("step_width", "goal_gain", "max_goal_step", "offset_weight", "step_weight",
                                         "timing_weight", "min_landing", "max_landing")},
     "settle_time": ("estimator", "settle_time"),

@@ -65,6 +65,12 @@ def make_robot(info, params, release_time):
     opt.left_normal, opt.right_normal = (np.asarray(n, dtype=float) for n in params["normals"])
     opt.friction = params["friction"]
     opt.internal_force_method = params["internal_force_method"]
+    opt.controller = params.get("controller", opt.controller)
+    opt.qp.solver = params.get("qp_solver", opt.qp.solver)
+    for key, value in info.description.get("qp", {}).items():  # the robot's QpControllerOptions
+        if not hasattr(opt.qp, key):
+            raise InputError(f"robot description '{info.name}' [qp]: unknown key '{key}'")
+        setattr(opt.qp, key, value)
     sea = info.table("world").get("sea")
     if sea is not None:
         opt.faults.spring_stiffness = np.asarray(sea["spring_stiffness"], dtype=float)  # the robot knows its springs
@@ -219,7 +225,10 @@ def world(variant=None, robot=None) -> dict:
 def parameters(robot=None) -> dict:
     """The parameters a run may override (--param KEY=VALUE): [stand] of config/experiments.toml
     and of the robot description's [experiments]."""
-    return {k: v for k, v in stand_config(robot).items() if k not in ("duration", "support_time")}
+    p = {k: v for k, v in stand_config(robot).items() if k not in ("duration", "support_time")}
+    # the whole-body controller ("wbosc" | "qp") and the QP's solver, their defaults the C++ ones
+    p.update(controller=_core.StandOptions().controller, qp_solver=_core.QpControllerOptions().solver)
+    return p
 
 
 def figures(log, metrics, folder) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..sim import world as world_mod
-from .. import robots
+from .. import _core, robots
 from . import stand
 from .base import Experiment, Outcome, RunConfig
 
@@ -91,6 +91,8 @@ def params_for(variant: str, info) -> tuple[dict, list]:
         "kp": v.get("kp", stand.stand_config(info)["kp"]),
         "kd": v.get("kd", stand.stand_config(info)["kd"]),
         "ellipse": v.get("ellipse"),
+        "controller": _core.StandOptions().controller,
+        "qp_solver": _core.QpControllerOptions().solver,
     }
     return params, list(v.get("pushes", []))
 
@@ -157,7 +159,7 @@ def parameters(variant: str | None = None, robot=None) -> dict:
     and its feedback, the task gains."""
     p, _ = params_for(variant or "hold", robots.load(robot))
     return {k: p[k] for k in ("internal_force", "internal_force_method", "internal_force_feedback", "internal_force_gain",
-                              "friction", "kp", "kd")}
+                              "friction", "kp", "kd", "controller", "qp_solver")}
 
 
 def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:

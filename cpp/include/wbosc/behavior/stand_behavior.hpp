@@ -1,6 +1,7 @@
 // StandBehavior: the robot software of `wbosc run stand` (robot side): estimator -> model ->
-// dual-support WBOSC with tasks [CoM x, CoM z, pitch, roll] and the internal force between the
-// feet, holding the CoM where it was when the robot was released.
+// a dual-support whole-body controller (WBOSC or the QP controller) with tasks [CoM x, CoM z,
+// pitch, roll] and the internal force between the feet, holding the CoM where it was when the
+// robot was released.
 #pragma once
 
 #include <Eigen/Core>
@@ -11,7 +12,7 @@
 #include <vector>
 
 #include "wbosc/behavior/fault_monitor.hpp"
-#include "wbosc/control/wbosc_controller.hpp"
+#include "wbosc/control/make_controller.hpp"
 #include "wbosc/estimation/state_source.hpp"
 #include "wbosc/model/robot_model.hpp"
 #include "wbosc/robot_io.hpp"
@@ -41,6 +42,10 @@ struct StandOptions {
   // where F_int,ref comes from: "reference" (internal_force above), "statics" (method 1),
   // "qp" (method 2, the contact-force QP; method 1 where it fails); unknown: invalid_argument
   std::string internal_force_method = "reference";
+  // the whole-body controller: "wbosc" (WboscController) or "qp" (QpController, its options in
+  // qp; dt and torque_limit are these); unknown: invalid_argument
+  std::string controller = "wbosc";
+  QpControllerOptions qp;
   Eigen::VectorXd torque_limit;
   double release_time = 0.0;          // before this the controller only estimates (robot supported)
   double estimator_lambda = 1.0;      // Appendix C regularisation weight (m²)
@@ -60,7 +65,7 @@ class StandBehavior : public RobotSoftware {
   static const char* telemetryName(int i);
   const Eigen::Matrix<double, kTelemetry, 1>& telemetry() const { return telemetry_; }
   const RobotModel& model() const { return *model_; }
-  const WboscController& controller() const { return *controller_; }
+  const WholeBodyController& controller() const { return *controller_; }
   const StateEstimator& estimator() const { return state_->estimator(); }
   const FaultLog* faultLog() const noexcept override { return &monitor_.log(); }
   bool safeState() const { return monitor_.safe(); }
@@ -69,7 +74,7 @@ class StandBehavior : public RobotSoftware {
   StandOptions opt_;
   std::unique_ptr<RobotModel> model_;
   std::unique_ptr<StateSource> state_;
-  std::unique_ptr<WboscController> controller_;
+  std::unique_ptr<WholeBodyController> controller_;
   Eigen::Vector3d com_des_ = Eigen::Vector3d::Zero(), com_release_ = Eigen::Vector3d::Zero();
   double release_at_ = 0.0, statics_force_ = 0.0;
   bool released_ = false, first_released_tick_ = false;

@@ -49,6 +49,7 @@
 #include "wbosc/control/contact_set.hpp"
 #include "wbosc/control/pseudo_inverse.hpp"
 #include "wbosc/control/task.hpp"
+#include "wbosc/control/whole_body_controller.hpp"
 #include "wbosc/model/robot_model.hpp"
 #include "wbosc/status.hpp"
 
@@ -62,72 +63,64 @@ struct WboscOptions {
   ContactForceQpOptions contact_qp;  // method 2 (InternalForceMode::kQp): pyramids and normal-force bounds
 };
 
-// kStatics: method 1 (Sec. IV-B); kQp: method 2 (the contact-force QP, eq. 11), method 1 as fallback
-enum class InternalForceMode { kOff, kUserReference, kStatics, kQp };
-
-// The behaviours' option names of the dual support's internal-force reference: "reference" (the
-// user's F_int,ref), "statics" (method 1), "qp" (method 2). Another name: std::invalid_argument
-// "<who>: unknown internal_force_method '<name>' (known: reference, statics, qp)".
-InternalForceMode internalForceModeNamed(const std::string& name, const char* who);
-
 struct LevelReport {
   int dim = 0;   // rows in the level
   int rank = 0;  // rank used by its pseudo-inverse
 };
 
-class WboscController {
+class WboscController : public WholeBodyController {
  public:
   WboscController(const RobotModel& model, std::vector<ContactSpec> contacts, std::vector<TaskSpec> tasks,
                   WboscOptions options = {});
 
   // ---- configuration
-  int numTasks() const { return static_cast<int>(tasks_.size()); }
+  int numTasks() const override { return static_cast<int>(tasks_.size()); }
   int numLevels() const { return static_cast<int>(levels_.size()); }
-  int numActuated() const { return na_; }
-  int numInternalForces() const { return n_int_; }
-  Task& task(int i) { return tasks_[static_cast<std::size_t>(i)]; }
-  const Task& task(int i) const { return tasks_[static_cast<std::size_t>(i)]; }
-  int taskIndex(const std::string& name) const;  // throws std::invalid_argument if unknown
+  int numActuated() const override { return na_; }
+  int numContacts() const override { return contacts_.numContacts(); }
+  int numInternalForces() const override { return n_int_; }
+  ControllerKind kind() const override { return ControllerKind::kWbosc; }
+  Task& task(int i) override { return tasks_[static_cast<std::size_t>(i)]; }
+  const Task& task(int i) const override { return tasks_[static_cast<std::size_t>(i)]; }
   ContactSet& contacts() { return contacts_; }
   const ContactSet& contacts() const { return contacts_; }
   WboscOptions& options() { return options_; }
 
-  // ---- internal forces (size numInternalForces())
-  InternalForceMode internal_force_mode = InternalForceMode::kUserReference;
-  Eigen::VectorXd internal_force_reference;  // F_int,ref (user mode; statics and QP modes write it)
-  double internal_force_gain = 0.0;          // K_F (dimensionless); 0 = feedforward only
-  bool internal_force_feedback = false;
-  Eigen::VectorXd measured_joint_torque;     // τ_sensor (spring torques), for the feedback
+  // ---- internal forces: WholeBodyController's members (internal_force_mode, _reference, _gain,
+  // _feedback, measured_joint_torque)
 
   // ---- per tick
-  Status compute(const RobotModel& model) noexcept;
-  void resetIntegrals();
+  Status compute(const RobotModel& model) noexcept override;
+  void resetIntegrals() noexcept override;
 
   // ---- results of the last compute()
-  const Eigen::VectorXd& torque() const { return tau_; }
+  const Eigen::VectorXd& torque() const override { return tau_; }
   const Eigen::VectorXd& taskTorque() const { return tau_task_; }
   const Eigen::VectorXd& internalTorque() const { return tau_int_; }
-  const Eigen::VectorXd& predictedReactionForces() const { return reaction_; }  // F_r, eq. 30
-  const Eigen::VectorXd& predictedInternalForces() const { return f_int_predicted_; }
-  const Eigen::VectorXd& measuredInternalForces() const { return f_int_measured_; }
+  const Eigen::VectorXd& predictedReactionForces() const override { return reaction_; }  // F_r, eq. 30
+  const Eigen::VectorXd& predictedInternalForces() const override { return f_int_predicted_; }
+  const Eigen::VectorXd& measuredInternalForces() const override { return f_int_measured_; }
   const Eigen::MatrixXd& internalForceMatrix() const { return contacts_.internalForces(); }
   const Eigen::MatrixXd& internalForceJacobianBar() const { return X_; }       // J̄*_{i|l}
   const Eigen::MatrixXd& internalForceJacobianT() const { return JintT_; }     // J*_{i|l}ᵀ
-  const Eigen::VectorXd& frictionMargin() const { return margin_; }            // μ f_n − |f_t| per contact
-  unsigned contactViolations() const { return violations_; }                  // bit i: contact i outside its cone
-  unsigned saturatedJoints() const { return saturated_; }                     // bit j: joint j at its limit
+  const Eigen::VectorXd& frictionMargin() const override { return margin_; }   // μ f_n − |f_t| per contact
+  unsigned contactViolations() const override { return violations_; }         // bit i: contact i outside its cone
+  unsigned saturatedJoints() const override { return saturated_; }            // bit j: joint j at its limit
   const std::vector<LevelReport>& levels() const { return level_reports_; }
-  Status lastStatus() const { return last_status_; }
+  int rankDeficit() const override {
+    int d = 0;
+    for (const auto& l : level_reports_) d += l.dim - l.rank;
+    return d;
+  }
+  Status lastStatus() const override { return last_status_; }
   // QP mode: the contact-force QP of the last tick (its F_r,ref, iterations, status) and whether
   // the tick fell back to method 1. Needs numInternalForces() > 0.
   const ContactForceQp& contactForceQp() const { return *qp_; }
   ContactForceQp::Status contactForceQpStatus() const { return qp_ ? qp_->status() : ContactForceQp::Status::kNotRun; }
   bool internalForceFallback() const { return fallback_; }
 
-  // Reaction forces of the transitioning contact from this controller's last torque (eq. 2):
-  // f_dual→single = S_dual→single F_r, the 3 rows of contact `contact` (force on the environment,
-  // which is the task force a single-contact controller applies at that foot).
-  Eigen::Vector3d transitionForce(int contact) const { return reaction_.segment<3>(3 * contact); }
+  // transitionForce(contact) (WholeBodyController): f_dual→single = S_dual→single F_r (eq. 2) from
+  // this controller's last torque.
 
   // Inspection (allocates): per task J* = J ŪNs (eq. 35), Λ* = (J* Φ J*ᵀ)⁺, μ*, p* (eq. 37).
   struct TaskQuantities {

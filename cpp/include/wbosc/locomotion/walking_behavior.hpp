@@ -20,7 +20,7 @@
 #include <memory>
 
 #include "wbosc/behavior/fault_monitor.hpp"
-#include "wbosc/control/wbosc_controller.hpp"
+#include "wbosc/control/make_controller.hpp"
 #include "wbosc/estimation/state_source.hpp"
 #include "wbosc/locomotion/step_strategy.hpp"
 #include "wbosc/locomotion/swing_trajectory.hpp"
@@ -81,12 +81,12 @@ class WalkingBehavior : public RobotSoftware {
   Task& swingTask() noexcept { return (swing_left_ ? *single_right_ : *single_left_).task(2); }
   int swingFootFrame() const { return swing_left_ ? lfoot_ : rfoot_; }
   int stanceFootFrame() const { return swing_left_ ? rfoot_ : lfoot_; }
-  void writeTelemetry(const WboscController& c, Status status, double weight, double z_des) noexcept;
+  void writeTelemetry(const WholeBodyController& c, Status status, double weight, double z_des) noexcept;
 
   WalkingOptions opt_;
   std::unique_ptr<RobotModel> model_;
   std::unique_ptr<StateSource> state_;
-  std::unique_ptr<WboscController> dual_, single_left_, single_right_;  // single_left_: left foot is the stance
+  std::unique_ptr<WholeBodyController> dual_, single_left_, single_right_;  // single_left_: left foot is the stance
   std::unique_ptr<Terrain> terrain_;   // the perceived ground; its comSurface() is the CoM surface
   std::unique_ptr<StepStrategy> strategy_;
   SwingTrajectory swing_;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "wbosc/behavior/fault_monitor.hpp"
+#include "wbosc/control/qp_controller.hpp"
 #include "wbosc/planning/phase_space_planner.hpp"
 #include "wbosc/terrain/height_map.hpp"
 
@@ -173,6 +174,13 @@ struct WalkingOptions {
   // squeeze between the feet), "statics" (the paper's method 1) or "qp" (method 2, the
   // contact-force QP; method 1 where it fails); unknown: invalid_argument (docs/equations.md)
   std::string internal_force_method = "reference";
+  // the whole-body controller of every phase: "wbosc" (the paper's WboscController, contact
+  // switching by the transition-force ramp) or "qp" (QpController: friction cones and torque
+  // limits as constraints, contact switching by bounding the lifting or landing foot's normal
+  // force over the transitions); unknown: invalid_argument
+  std::string controller = "wbosc";
+  QpControllerOptions qp;             // with controller = "qp" (its dt and torque_limit are the behaviour's)
+  double friction = 0.8;              // the feet's Coulomb friction as the controllers assume it (their cones)
   Eigen::VectorXd armature;
   WalkingTiming timing;
   ReplanOptions replanning;

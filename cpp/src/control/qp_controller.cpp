@@ -1,0 +1,259 @@
+#include "wbosc/control/qp_controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace wbosc {
+
+namespace {
+void require(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument("QpControllerOptions: " + what);
+}
+bool finite(double x) { return std::isfinite(x); }
+}  // namespace
+
+QpController::QpController(const RobotModel& model, std::vector<ContactSpec> contacts, std::vector<TaskSpec> tasks,
+                           QpControllerOptions options)
+    : opt_(std::move(options)), contacts_(model, std::move(contacts)) {
+  na_ = model.numActuated();
+  nv_ = model.nv();
+  k_ = contacts_.numContacts();
+  if (tasks.empty()) throw std::invalid_argument("QpController: no tasks");
+  require(opt_.dt > 0.0 && finite(opt_.dt), "dt must be a positive number of seconds");
+  require(opt_.torque_limit.size() == 0 || opt_.torque_limit.size() == na_,
+          "torque_limit has " + std::to_string(opt_.torque_limit.size()) + " entries but the model has " +
+              std::to_string(na_) + " actuated joints");
+  require(opt_.torque_limit.size() == 0 || ((opt_.torque_limit.array() > 0.0).all() && opt_.torque_limit.allFinite()),
+          "torque limits must be positive and finite");
+  require(opt_.hold_ticks >= 0, "hold_ticks must not be negative");
+  require(opt_.max_iterations >= 1, "max_iterations must be at least 1");
+  require(opt_.friction_facets >= 3, "friction_facets must be at least 3, got " + std::to_string(opt_.friction_facets));
+  require(opt_.min_normal_force >= 0.0 && opt_.max_normal_force > opt_.min_normal_force && finite(opt_.max_normal_force),
+          "normal-force bounds need 0 <= min_normal_force < max_normal_force < inf");
+  require(opt_.level_weight_ratio > 0.0 && opt_.level_weight_ratio <= 1.0, "level_weight_ratio must be in (0, 1]");
+  require(opt_.acceleration_regularization > 0.0 && finite(opt_.acceleration_regularization),
+          "acceleration_regularization must be a positive number");
+  require(opt_.force_regularization > 0.0 && finite(opt_.force_regularization),
+          "force_regularization must be a positive number");
+  require(opt_.friction_weight >= 0.0 && finite(opt_.friction_weight), "friction_weight must be a finite number >= 0");
+  require(opt_.internal_force_weight >= 0.0 && finite(opt_.internal_force_weight),
+          "internal_force_weight must be a finite number >= 0");
+  require(opt_.solver_tolerance > 0.0 && finite(opt_.solver_tolerance), "solver_tolerance must be a positive number");
+  int max_dim = 0;
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j)
+      if (tasks[i].name == tasks[j].name) throw std::invalid_argument("task name '" + tasks[i].name + "' repeated");
+    if (tasks[i].priority < 0) throw std::invalid_argument("task '" + tasks[i].name + "': negative priority");
+    tasks_.emplace_back(model, tasks[i]);
+    weights_.push_back(std::pow(opt_.level_weight_ratio, tasks[i].priority));
+    max_dim = std::max(max_dim, tasks_.back().dim());
+  }
+  n_int_ = k_ >= 2 ? wbosc::numInternalForces(k_) : 0;
+  n_ = nv_ + 3 * k_;
+  const int n_eq = 6 + 3 * k_;
+  const int n_in = (opt_.torque_limit.size() ? 2 * na_ : 0) + (opt_.friction_facets + 2) * k_;
+  qp_ = makeDenseQp(opt_.solver, n_, n_eq, n_in, opt_.max_iterations, opt_.solver_tolerance);
+  qp_eq_ = makeDenseQp("eiquadprog", n_, n_eq, 0, opt_.max_iterations, opt_.solver_tolerance);
+  H_ = Eigen::MatrixXd::Zero(n_, n_);
+  g_ = Eigen::VectorXd::Zero(n_);
+  CE_ = Eigen::MatrixXd::Zero(n_eq, n_);
+  ce0_ = Eigen::VectorXd::Zero(n_eq);
+  CI_ = Eigen::MatrixXd::Zero(n_in, n_);
+  ci0_ = Eigen::VectorXd::Zero(n_in);
+  CI_empty_ = Eigen::MatrixXd::Zero(0, n_);
+  ci0_empty_ = Eigen::VectorXd::Zero(0);
+  T_ = Eigen::MatrixXd::Zero(na_, n_);
+  W_ = Eigen::MatrixXd::Zero(n_int_, 3 * k_);
+  x_ = Eigen::VectorXd::Zero(n_);
+  qdd_ = Eigen::VectorXd::Zero(nv_);
+  h_ = Eigen::VectorXd::Zero(nv_);
+  for (Eigen::VectorXd* v : {&tau_, &tau_good_}) *v = Eigen::VectorXd::Zero(na_);
+  for (Eigen::VectorXd* v : {&f_, &reaction_, &vtmp_rows_}) *v = Eigen::VectorXd::Zero(3 * k_);
+  for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &target_, &internal_force_reference,
+                             &internal_force_reference_saved_})
+    *v = Eigen::VectorXd::Zero(n_int_);
+  margin_ = Eigen::VectorXd::Zero(k_);
+  scale_.assign(static_cast<std::size_t>(k_), 1.0);
+  measured_joint_torque = Eigen::VectorXd::Zero(na_);
+  target_.resize(std::max(n_int_, max_dim));  // also the tasks' J̇q̇ − u
+  if (n_int_ == 0) internal_force_mode = InternalForceMode::kOff;
+}
+
+QpController::~QpController() = default;
+
+void QpController::resetIntegrals() noexcept {
+  for (auto& t : tasks_) t.resetIntegral();
+}
+
+void QpController::setNormalForceScale(int contact, double scale) noexcept {
+  if (contact < 0 || contact >= k_) return;
+  scale_[static_cast<std::size_t>(contact)] = std::isfinite(scale) ? std::clamp(scale, 0.0, 1.0) : 1.0;
+}
+
+int QpController::iterations() const { return used_eq_ ? qp_eq_->iterations() : qp_->iterations(); }
+const char* QpController::solverName() const { return qp_->name(); }
+
+Status QpController::fail(Status s) noexcept {
+  for (auto& t : tasks_) t.restoreIntegral();
+  internal_force_reference = internal_force_reference_saved_;
+  last_status_ = s;
+  ++bad_ticks_;
+  if (have_good_ && bad_ticks_ <= opt_.hold_ticks) tau_ = tau_good_;
+  else tau_.setZero();
+  return s;
+}
+
+Status QpController::compute(const RobotModel& model) noexcept {
+  for (auto& t : tasks_) t.saveIntegral();
+  const bool writes_reference =
+      internal_force_mode == InternalForceMode::kStatics || internal_force_mode == InternalForceMode::kQp;
+  if (writes_reference && !internal_force_reference.allFinite()) internal_force_reference.setZero();
+  internal_force_reference_saved_ = internal_force_reference;
+  qp_status_ = QpStatus::kNotRun;
+  fallback_ = used_eq_ = false;
+  if (!model.updated()) return fail(Status::kNotUpdated);
+  for (const auto& t : tasks_) {
+    const Status s = t.checkReferences();
+    if (s != Status::kOk) return fail(s);
+  }
+  if (!internal_force_reference.allFinite() || !std::isfinite(internal_force_gain) ||
+      (internal_force_feedback && !measured_joint_torque.allFinite()))
+    return fail(Status::kNonFiniteInput);
+  const Status cs = contacts_.update(model);
+  if (cs != Status::kOk) return fail(cs);
+  const Eigen::MatrixXd& A = model.massMatrix();
+  const Eigen::MatrixXd& Js = contacts_.supportJacobian();
+  const int r = 3 * k_;
+  h_ = contacts_.biasForces();  // b + g
+
+  // ---- cost: ½ xᵀ H x + gᵀ x over x = (q̈, f)
+  H_.setZero();
+  g_.setZero();
+  const double eq = opt_.acceleration_regularization;
+  H_.topLeftCorner(nv_, nv_) = eq * A;  // Gauss: ε_q (½ q̈ᵀ A q̈ + hᵀ q̈)
+  g_.head(nv_) = eq * h_;
+  for (std::size_t i = 0; i < tasks_.size(); ++i) {
+    Task& t = tasks_[i];
+    t.update(model);
+    t.computeCommand(opt_.dt);
+    const int m = t.dim();
+    const double w = weights_[i];
+    target_.head(m) = t.jdot_qdot - t.command;  // J q̈ + J̇q̇ − u = J q̈ + (J̇q̇ − u)
+    H_.topLeftCorner(nv_, nv_).noalias() += w * (t.jacobian.transpose() * t.jacobian);
+    g_.head(nv_).noalias() += w * (t.jacobian.transpose() * target_.head(m));
+  }
+  for (int c = 0; c < k_; ++c) {
+    const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
+    const Eigen::Vector3d& n = spec.normal;  // unit (ContactSet normalises)
+    const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - n * n.transpose();
+    H_.block<3, 3>(nv_ + 3 * c, nv_ + 3 * c) = (opt_.friction_weight / (spec.friction * spec.friction)) * P;
+    H_.block<3, 3>(nv_ + 3 * c, nv_ + 3 * c).diagonal().array() += opt_.force_regularization;
+  }
+  if (n_int_ > 0) {
+    W_ = contacts_.internalForces();
+    // measured internal forces from the spring torques (eq. 6)
+    contacts_.reactionForces(model, measured_joint_torque, vtmp_rows_);
+    f_int_measured_.noalias() = W_ * vtmp_rows_;
+    if (internal_force_mode == InternalForceMode::kUserReference) {
+      // ½ w_int ‖W F_r − F_target‖², F_r = −f
+      target_.head(n_int_) = internal_force_reference;
+      if (internal_force_feedback)
+        target_.head(n_int_) += internal_force_gain * (internal_force_reference - f_int_measured_);
+      const double wi = opt_.internal_force_weight;
+      H_.bottomRightCorner(r, r).noalias() += wi * (W_.transpose() * W_);
+      g_.tail(r).noalias() += wi * (W_.transpose() * target_.head(n_int_));
+    }
+  }
+
+  // ---- equalities E x + e = 0: floating-base rows of the dynamics, then the contacts
+  CE_.setZero();
+  CE_.topLeftCorner(6, nv_) = A.topRows(6);
+  CE_.topRightCorner(6, r) = -Js.leftCols(6).transpose();
+  ce0_.head(6) = h_.head(6);
+  CE_.bottomLeftCorner(r, nv_) = Js;
+  ce0_.tail(r) = contacts_.supportJdotQdot();
+
+  // ---- τ = T x + h_a, and the inequalities C x + c ≥ 0
+  T_.leftCols(nv_) = A.bottomRows(na_);
+  T_.rightCols(r) = -Js.rightCols(na_).transpose();
+  CI_.setZero();
+  int row = 0;
+  if (opt_.torque_limit.size()) {
+    CI_.topRows(na_) = -T_;  // τ_max − τ ≥ 0
+    ci0_.head(na_) = opt_.torque_limit - h_.tail(na_);
+    CI_.middleRows(na_, na_) = T_;  // τ + τ_max ≥ 0
+    ci0_.segment(na_, na_) = opt_.torque_limit + h_.tail(na_);
+    row = 2 * na_;
+  }
+  const int facets = opt_.friction_facets;
+  const double apothem = std::cos(M_PI / facets);
+  for (int c = 0; c < k_; ++c) {
+    const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
+    const Eigen::Vector3d& n = spec.normal;
+    // tangent basis: t1 ⟂ n from the world axis least aligned with n, t2 = n × t1
+    Eigen::Vector3d axis = Eigen::Vector3d::UnitX();
+    if (std::abs(n.x()) > std::abs(n.y())) axis = Eigen::Vector3d::UnitY();
+    if (std::abs(n.dot(axis)) > std::abs(n.z())) axis = Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d t1 = (axis - n.dot(axis) * n).normalized();
+    const Eigen::Vector3d t2 = n.cross(t1);
+    const int col = nv_ + 3 * c;
+    for (int j = 0; j < facets; ++j) {
+      const double phi = 2.0 * M_PI * j / facets;
+      const Eigen::Vector3d a = spec.friction * apothem * n - (std::cos(phi) * t1 + std::sin(phi) * t2);
+      CI_.block<1, 3>(row, col) = a.transpose();
+      ci0_[row++] = 0.0;
+    }
+    // s·f_min ≤ n·f ≤ s·f_max (at s = 0 a sliver of 1 mN above, so that the two bounds never
+    // coincide: coincident bounds are linearly dependent constraints for the active set)
+    const double s = scale_[static_cast<std::size_t>(c)];
+    CI_.block<1, 3>(row, col) = n.transpose();
+    ci0_[row++] = -s * opt_.min_normal_force;
+    CI_.block<1, 3>(row, col) = -n.transpose();
+    ci0_[row++] = std::max(s * opt_.max_normal_force, 1e-3);
+  }
+
+  // ---- solve; the equality-only problem where the full one fails
+  qp_status_ = qp_->solve(H_, g_, CE_, ce0_, CI_, ci0_, x_);
+  if (qp_status_ != QpStatus::kOptimal) {
+    fallback_ = used_eq_ = true;
+    if (qp_eq_->solve(H_, g_, CE_, ce0_, CI_empty_, ci0_empty_, x_) != QpStatus::kOptimal) return fail(Status::kInfeasible);
+  }
+  qdd_ = x_.head(nv_);
+  f_ = x_.tail(r);
+  tau_ = h_.tail(na_);
+  tau_.noalias() += T_ * x_;
+  if (!tau_.allFinite()) return fail(Status::kInfeasible);
+  saturated_ = 0;
+  if (opt_.torque_limit.size() == na_) {
+    for (int j = 0; j < na_; ++j) {
+      const double lim = opt_.torque_limit[j];
+      if (std::abs(tau_[j]) >= lim * (1.0 - 1e-9)) {
+        tau_[j] = std::copysign(std::min(std::abs(tau_[j]), lim), tau_[j]);
+        saturated_ |= 1u << j;
+      }
+    }
+  }
+  reaction_ = -f_;
+  if (n_int_ > 0) {
+    f_int_predicted_.noalias() = W_ * reaction_;
+    if (writes_reference) internal_force_reference = f_int_predicted_;
+  }
+  violations_ = 0;
+  for (int c = 0; c < k_; ++c) {
+    const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
+    const Eigen::Vector3d f = f_.segment<3>(3 * c);
+    const double fn = spec.normal.dot(f);
+    const double ft = (f - fn * spec.normal).norm();
+    margin_[c] = spec.friction * fn - ft;
+    if (fn < 0.0 || margin_[c] < -1e-9 * (1.0 + std::abs(fn))) violations_ |= 1u << c;
+  }
+  tau_good_ = tau_;
+  have_good_ = true;
+  bad_ticks_ = 0;
+  last_status_ = Status::kOk;
+  return Status::kOk;
+}
+
+}  // namespace wbosc
