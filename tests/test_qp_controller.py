@@ -139,23 +139,28 @@ def test_cones_and_torque_limits_hold_at_random_states(model, hume_info, rng):
 
 
 def test_released_contact_carries_no_load(model, hume_info, rng):
-    """Contact switching by the force bound: at scale s the contact's normal force is at most
-    s·f_max; at 0 the foot carries nothing and the other foot carries the robot."""
+    """Contact switching by the force bound: bounded at b N the contact's normal force is at most b;
+    at 0 the foot carries nothing and the other foot carries the robot."""
     qp = _core.QpController(model, contacts(DUAL, 0.8), dual_tasks())
     q, v = crouched_state(model, hume_info, np.random.default_rng(5))
     model.update(q, v * 0)
     set_references(qp, model, 3)
-    for s in (1.0, 0.5, 0.1, 0.0):
-        qp.set_normal_force_scale(1, s)
+    assert qp.compute(model) == _core.Status.OK
+    load = -qp.predicted_reaction_forces[5]
+    assert load > 20.0
+    for b in (0.8 * load, 0.3 * load, 0.05 * load, 0.0):
+        qp.set_normal_force_bound(1, b)
         assert qp.compute(model) == _core.Status.OK
         fn = -qp.predicted_reaction_forces[2::3]
-        assert fn[1] <= s * 1000.0 + 1e-3 + 1e-6  # f_max = 1000 N (default); 1 mN sliver at s = 0
+        assert fn[1] <= max(b, 1e-3) + 1e-6
     assert abs(fn[1]) < 2e-3 and fn[0] > 50.0
     assert np.allclose(qp.predicted_reaction_forces[3:], 0, atol=2e-3)
-    with pytest.raises(ValueError, match=r"\[0, 1\]"):
-        qp.set_normal_force_scale(1, 1.5)
+    qp.set_normal_force_bound(1, float("inf"))  # an ordinary contact again
+    assert qp.compute(model) == _core.Status.OK and -qp.predicted_reaction_forces[5] > 20.0
+    with pytest.raises(ValueError, match=">= 0 N"):
+        qp.set_normal_force_bound(1, -1.0)
     with pytest.raises(IndexError):
-        qp.set_normal_force_scale(2, 0.5)
+        qp.set_normal_force_bound(2, 0.5)
 
 
 def test_infeasible_problem_gives_the_fallback_and_a_status(model, hume_info):
@@ -224,3 +229,26 @@ def test_bad_options_are_refused_by_name(model):
     o.torque_limit = np.full(5, 10.0)
     with pytest.raises(ValueError, match="torque_limit has 5 entries"):
         _core.QpController(model, contacts(DUAL), dual_tasks(), o)
+
+
+def lift_transition_end_loads(log) -> np.ndarray:
+    """The lifting foot's simulated normal force (N) on the last tick of each lift transition."""
+    phase, swing_left, force = log["robot_phase"].ravel(), log["robot_swing_left"].ravel(), log["foot_force"]
+    ends = [i - 1 for i in range(1, len(phase)) if phase[i - 1] == 2 and phase[i] == 3]
+    return np.array([force[i, 2 if swing_left[i] else 5] for i in ends])
+
+
+def test_qp_controller_steps_in_the_realistic_world(hume_info):
+    """The QP controller in every phase of the realistic world (SEAs, latency, noise, estimator):
+    20 steps without a fall, the tilt within the paper's bound, and the force-bound switching
+    unloads the lifting foot over the lift transition as the transition-force ramp does (the
+    simulated contact force, which lags the command through the SEA torque loops)."""
+    from wbosc.experiments import balance
+
+    log, timing, fell, steps = balance.simulate("realistic", duration=8.2, params={"controller": "qp"})
+    m = balance.metrics_from_log(log, timing, fell, steps)
+    assert not fell and steps >= 20
+    assert m["max_orientation_error_rad"] <= 0.05
+    weight = hume_info.robot_model(tracked_frames=[]).total_mass * 9.81
+    loads = lift_transition_end_loads(log)
+    assert len(loads) >= 20 and np.median(loads) < 0.3 * weight

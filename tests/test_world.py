@@ -251,3 +251,17 @@ def test_faults_reach_the_sensors_and_motors_as_configured():
 def test_bad_fault_configuration_is_rejected_before_running(override, words):
     with pytest.raises(InputError, match=words.replace("[", r"\[").replace(".", r"\.")):
         stand.simulate(duration=0.1, world=override)
+
+
+def test_actuator_limit_scale_weakens_every_motor_and_is_checked():
+    """[actuator_limits] scale (the torque-limits campaign): every SEA motor's limit x scale, the
+    rest of the mechanics unchanged; a scale outside (0, 1] is refused by name."""
+    cfg = W.default_world_config()
+    full = W.sea_parameters(cfg)
+    weak = W.sea_parameters(C.merge(cfg, {"actuator_limits": {"scale": 0.4}}))
+    for a, b in zip(full, weak):
+        assert b.torque_limit == pytest.approx(0.4 * a.torque_limit)
+        assert b.stiffness == a.stiffness and b.rotor_inertia == a.rotor_inertia
+    for bad in (0.0, 1.5):
+        with pytest.raises(InputError, match=r"actuator_limits.scale must be in \(0, 1\]"):
+            W.validate_world_config(C.merge(cfg, {"actuator_limits": {"scale": bad}}))

@@ -148,8 +148,8 @@ const char* methodToString(wbosc::SymmetricPseudoInverse::Method m) {
 }
 
 // The WholeBodyController interface, bound on each controller class (both families share it).
-template <class C>
-void bindWholeBodyController(nb::class_<C>& cls) {
+template <class C, class... Base>
+void bindWholeBodyController(nb::class_<C, Base...>& cls) {
   using wbosc::Task;
   cls.def_prop_ro("num_tasks", &C::numTasks)
       .def_prop_ro("num_actuated", &C::numActuated)
@@ -407,8 +407,13 @@ NB_MODULE(_core, mod) {
       .def_rw("hold_ticks", &WboscOptions::hold_ticks)
       .def_rw("contact_qp", &WboscOptions::contact_qp);
 
+  // the interface both controller families share (whole_body_controller.hpp): functions that take
+  // any controller (bench_tick) take it
+  nb::class_<wbosc::WholeBodyController>(mod, "WholeBodyController",
+                                         "What a behaviour needs of a whole-body controller (WBOSC or the QP controller).");
   using wbosc::WboscController;
-  nb::class_<WboscController> wbc(mod, "WboscController", "Prioritized contact-consistent WBOSC with internal forces.");
+  nb::class_<WboscController, wbosc::WholeBodyController> wbc(mod, "WboscController",
+                                                              "Prioritized contact-consistent WBOSC with internal forces.");
   wbc.def(nb::init<const RobotModel&, std::vector<ContactSpec>, std::vector<TaskSpec>, WboscOptions>(), "model"_a,
           "contacts"_a, "tasks"_a, "options"_a = WboscOptions());
   bindWholeBodyController(wbc);
@@ -485,19 +490,19 @@ NB_MODULE(_core, mod) {
 #undef F
 
   using wbosc::QpController;
-  nb::class_<QpController> qpc(mod, "QpController",
+  nb::class_<QpController, wbosc::WholeBodyController> qpc(mod, "QpController",
                                "Whole-body control by one weighted QP over accelerations and contact forces, with friction "
                                "cones, torque limits and contact switching by normal-force bounds (qp_controller.hpp).");
   qpc.def(nb::init<const RobotModel&, std::vector<ContactSpec>, std::vector<TaskSpec>, QpControllerOptions>(), "model"_a,
           "contacts"_a, "tasks"_a, "options"_a = QpControllerOptions());
   bindWholeBodyController(qpc);
-  qpc.def("set_normal_force_scale",
-          [](QpController& c, int contact, double scale) {
+  qpc.def("set_normal_force_bound",
+          [](QpController& c, int contact, double newtons) {
             if (contact < 0 || contact >= c.numContacts()) throw nb::index_error("contact index out of range");
-            if (!(scale >= 0.0 && scale <= 1.0)) throw nb::value_error("normal force scale must be in [0, 1]");
-            c.setNormalForceScale(contact, scale);
-          }, "contact"_a, "scale"_a, "Bound the contact's normal force by scale x max_normal_force (contact switching).")
-      .def("normal_force_scale", &QpController::normalForceScale, "contact"_a)
+            if (!(newtons >= 0.0)) throw nb::value_error("the normal force bound must be >= 0 N (inf: none)");
+            c.setNormalForceBound(contact, newtons);
+          }, "contact"_a, "newtons"_a, "Bound the contact's normal force (N; inf: max_normal_force), for contact switching.")
+      .def("normal_force_bound", &QpController::normalForceBound, "contact"_a)
       .def_prop_ro("accelerations", [](const QpController& c) { return Eigen::VectorXd(c.accelerations()); })
       .def_prop_ro("qp_status", [](const QpController& c) { return std::string(wbosc::toString(c.qpStatus())); },
                    "the full QP's status this tick (optimal, infeasible, max_iterations, failed, non_finite, not_run)")

@@ -172,7 +172,7 @@ int main() {
         q[7 + k % 6] += 0.0005;
         v[k % model.nv()] = 0.05 * (k % 7);
         (void)model.update(q, v);
-        qps[0]->setNormalForceScale(1, 1.0 - 0.01 * k);  // the right foot released over the ticks
+        qps[0]->setNormalForceBound(1, 100.0 - k);  // the right foot released over the ticks
         qps[0]->measured_joint_torque = qps[0]->torque();
         for (std::size_t i = 0; i < qps.size(); ++i) {
           const long before = alloc_counter::count();

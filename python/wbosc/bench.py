@@ -84,6 +84,43 @@ def bench_ticks(samples: int) -> list[dict]:
 
         records.append(_record(f"wbosc.tick.{name}.python", _python_samples(tick, samples), "python"))
     records += bench_internal_force_methods(model, q, v, samples)
+    records += bench_qp_controller(model, q, v, samples, {r["name"]: r for r in records})
+    return records
+
+
+def bench_qp_controller(model, q, v, samples: int, wbosc_records: dict) -> list[dict]:
+    """The QP whole-body controller (qp_controller.hpp) beside WBOSC, same state and task sets and
+    gains, with Hume's stance torque limits and the references at the tasks' present values (a
+    feasible problem; the bench's default references ask for pulls no cone holds): qp.tick.SUPPORT
+    .SOLVER (model update + controller) and qp.controller.SUPPORT.SOLVER, each with its ratio to
+    WBOSC's tick of the same support in this run, the solver's iterations and the QP's size."""
+    from .controllers import dual_support_controller, single_support_controller
+    from .experiments import balance
+
+    records = []
+    limits = np.asarray(balance.defaults(hume())["torque_limit"], dtype=float)
+    for solver in ("eiquadprog", "proxsuite"):
+        for support in ("dual", "single"):
+            o = _core.QpControllerOptions()
+            o.solver = solver
+            o.torque_limit = limits
+            model.update(q, v)
+            ctl = (dual_support_controller(model, options=o, kind="qp") if support == "dual"
+                   else single_support_controller(model, "left", options=o, kind="qp"))
+            ctl.compute(model)
+            for name in ctl.task_names:
+                t = ctl.task(name)
+                t.desired_position = t.position
+            res = _core.bench_tick(model, ctl, q, v, samples)
+            ctl.compute(model)
+            for part in ("tick", "controller"):
+                rec = _record(f"qp.{part}.{support}.{solver}", res[part], "c++")
+                ref = wbosc_records.get(f"wbosc.{part}.{support}")
+                if ref:
+                    rec["ratio_to_wbosc"] = rec["median_us"] / ref["median_us"]
+                rec.update(qp_iterations=ctl.iterations, qp_status=ctl.qp_status, qp_variables=ctl.num_variables,
+                           qp_equalities=ctl.num_equalities, qp_inequalities=ctl.num_inequalities)
+                records.append(rec)
     return records
 
 

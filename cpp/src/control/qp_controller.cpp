@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -75,7 +76,7 @@ QpController::QpController(const RobotModel& model, std::vector<ContactSpec> con
                              &internal_force_reference_saved_})
     *v = Eigen::VectorXd::Zero(n_int_);
   margin_ = Eigen::VectorXd::Zero(k_);
-  scale_.assign(static_cast<std::size_t>(k_), 1.0);
+  bound_.assign(static_cast<std::size_t>(k_), std::numeric_limits<double>::infinity());
   measured_joint_torque = Eigen::VectorXd::Zero(na_);
   target_.resize(std::max(n_int_, max_dim));  // also the tasks' J̇q̇ − u
   if (n_int_ == 0) internal_force_mode = InternalForceMode::kOff;
@@ -87,9 +88,10 @@ void QpController::resetIntegrals() noexcept {
   for (auto& t : tasks_) t.resetIntegral();
 }
 
-void QpController::setNormalForceScale(int contact, double scale) noexcept {
+void QpController::setNormalForceBound(int contact, double newtons) noexcept {
   if (contact < 0 || contact >= k_) return;
-  scale_[static_cast<std::size_t>(contact)] = std::isfinite(scale) ? std::clamp(scale, 0.0, 1.0) : 1.0;
+  bound_[static_cast<std::size_t>(contact)] =
+      std::isnan(newtons) ? std::numeric_limits<double>::infinity() : std::max(newtons, 0.0);
 }
 
 int QpController::iterations() const { return used_eq_ ? qp_eq_->iterations() : qp_->iterations(); }
@@ -205,13 +207,15 @@ Status QpController::compute(const RobotModel& model) noexcept {
       CI_.block<1, 3>(row, col) = a.transpose();
       ci0_[row++] = 0.0;
     }
-    // s·f_min ≤ n·f ≤ s·f_max (at s = 0 a sliver of 1 mN above, so that the two bounds never
-    // coincide: coincident bounds are linearly dependent constraints for the active set)
-    const double s = scale_[static_cast<std::size_t>(c)];
+    // f_min ≤ n·f ≤ f_max for an ordinary contact; 0 ≤ n·f ≤ max(b, 1 mN) for one bounded below
+    // f_max (the sliver keeps the two bounds apart: coincident bounds are linearly dependent
+    // constraints for the active set)
+    const double b = bound_[static_cast<std::size_t>(c)];
+    const bool bounded = b < opt_.max_normal_force;
     CI_.block<1, 3>(row, col) = n.transpose();
-    ci0_[row++] = -s * opt_.min_normal_force;
+    ci0_[row++] = bounded ? 0.0 : -opt_.min_normal_force;
     CI_.block<1, 3>(row, col) = -n.transpose();
-    ci0_[row++] = std::max(s * opt_.max_normal_force, 1e-3);
+    ci0_[row++] = bounded ? std::max(b, 1e-3) : opt_.max_normal_force;
   }
 
   // ---- solve; the equality-only problem where the full one fails

@@ -380,13 +380,17 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   if (phase_ == WalkPhase::kLandTransition) w = std::clamp(t / opt_.timing.transition, 0.0, 1.0);
   const bool transition = phase_ == WalkPhase::kLiftTransition || phase_ == WalkPhase::kLandTransition;
   // a controller that switches contacts by force bounds keeps both feet through the transitions,
-  // the lifting or landing foot's normal force bounded by w of its maximum (WBLC's relaxed contact)
+  // the lifting or landing foot's normal force bounded by w times its dual-support load (WBLC's
+  // relaxed contact)
   const bool bounded = transition && dual_->switchesByForceBounds();
   if (phase_ == WalkPhase::kStartup || phase_ == WalkPhase::kDual || bounded) {
     dual_->task(0).desired_position[0] = z_des;
     dual_->task(1).desired_rotation = Eigen::AngleAxisd(yaw_ref_, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    dual_->setNormalForceScale(0, bounded && swing_left_ ? w : 1.0);
-    dual_->setNormalForceScale(1, bounded && !swing_left_ ? w : 1.0);
+    // the foot's load in dual support (eq. 2's f_dual->single, stored at the transition's start)
+    const double load = std::max(0.0, -transition_force_[2]);
+    const double inf = std::numeric_limits<double>::infinity();
+    dual_->setNormalForceBound(0, bounded && swing_left_ ? w * load : inf);
+    dual_->setNormalForceBound(1, bounded && !swing_left_ ? w * load : inf);
   } else {
     c = swing_left_ ? single_right_.get() : single_left_.get();
     c->task(0).desired_position[0] = z_des;

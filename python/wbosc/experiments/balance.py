@@ -227,7 +227,9 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
     sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=SUPPORT_TIME,
                                     truth_to_robot=p["state"] == "truth", ideal_torque=ideal_torque)
     try:
-        walker = _core.WalkingBehavior(walking_options(info, info.description, p, world_mod.perceived_height_map(cfg, seed)))
+        o = walking_options(info, info.description, p, world_mod.perceived_height_map(cfg, seed))
+        o.torque_limit_stance = o.torque_limit_stance * cfg["actuator_limits"]["scale"]  # the robot knows its motors
+        walker = _core.WalkingBehavior(o)
     except ValueError as e:  # an impossible terrain option (the map itself was checked)
         raise InputError(str(e)) from None
     from ..sim import terrain as terrain_mod
@@ -406,7 +408,8 @@ def _simulate(cfg, quiet: bool = True, mode: str = "balance"):
     metrics["time_outside_map_s"] = time_outside_map(log, LAST_WORLD["config"]["terrain"])
     from ..contact_metrics import run_contact_metrics
 
-    limit = dict(defaults(robots.load(cfg.robot)), **params)["torque_limit"]
+    limit = np.asarray(dict(defaults(robots.load(cfg.robot)), **params)["torque_limit"], dtype=float)
+    limit = limit * LAST_WORLD["config"]["actuator_limits"]["scale"]  # the controllers' limits of the run
     metrics.update(run_contact_metrics(log, LAST_WORLD["config"], cfg.robot, limit, cfg.seed))
     metrics.update(world_mod.outcome_metrics(LAST_WORLD["simulation"]))  # divergence, faults, safe state
     return Outcome(log, metrics, LAST_WORLD["xml"], LAST_WORLD["config"])

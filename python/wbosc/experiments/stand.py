@@ -48,7 +48,8 @@ RUN_DEFAULTS = {
 }
 
 
-def make_robot(info, params, release_time):
+def make_robot(info, params, release_time, limit_scale: float = 1.0):
+    """The stand's robot software; limit_scale: the world's actuator_limits.scale (it knows its motors)."""
     opt = _core.StandOptions()
     opt.urdf = str(info.urdf)
     opt.armature = info.armature
@@ -58,7 +59,7 @@ def make_robot(info, params, release_time):
     opt.internal_force = params["internal_force"]
     opt.internal_force_gain = params["internal_force_gain"]
     opt.internal_force_feedback = params["internal_force_feedback"]
-    opt.torque_limit = np.asarray(params["torque_limit"], dtype=float)
+    opt.torque_limit = np.asarray(params["torque_limit"], dtype=float) * limit_scale
     opt.release_time = release_time
     opt.estimator_lambda = params["estimator_lambda"]
     opt.use_truth_state = params["state"] == "truth"
@@ -115,7 +116,7 @@ def simulate(seed: int = 0, duration: float | None = None, pushes=(), world: dic
     check_internal_force_method(p["internal_force_method"])
     sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=p["support_time"],
                                     truth_to_robot=p["state"] == "truth")
-    robot = make_robot(info, p, release_time=p["release_time"])
+    robot = make_robot(info, p, release_time=p["release_time"], limit_scale=cfg["actuator_limits"]["scale"])
     sim.set_stand_robot(robot)
     sim.record_motor_torques(physics_reference)
     run_with_progress(sim, duration, quiet)
@@ -204,8 +205,9 @@ def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:
                    **metrics_from_log(log, timing, fell, stand_config(cfg.robot)["support_time"]))
     from ..contact_metrics import run_contact_metrics
 
-    metrics.update(run_contact_metrics(log, LAST_WORLD["config"], cfg.robot,
-                                       dict(defaults(cfg.robot), **params)["torque_limit"], cfg.seed))
+    limit = np.asarray(dict(defaults(cfg.robot), **params)["torque_limit"], dtype=float)
+    limit = limit * LAST_WORLD["config"]["actuator_limits"]["scale"]  # the controller's limits of the run
+    metrics.update(run_contact_metrics(log, LAST_WORLD["config"], cfg.robot, limit, cfg.seed))
     metrics["truth_used_by_robot"] = state == "truth"
     if state == "truth":
         metrics["note"] = "COMPARISON RUN: the controller used the simulator's true state, not the estimator"

@@ -41,6 +41,8 @@ def validate_world_config(cfg: dict) -> None:
             raise InputError("sea.motor_torque_limit must be positive")
     else:
         validate_direct_drive(cfg["direct_drive"])
+    if not 0 < cfg["actuator_limits"]["scale"] <= 1:
+        raise InputError(f"actuator_limits.scale must be in (0, 1], got {cfg['actuator_limits']['scale']}")
     if not cfg["physics"]["timestep"] > 0:
         raise InputError("physics.timestep must be positive")
     if not cfg["physics"]["friction"] > 0:
@@ -149,7 +151,8 @@ def sea_parameters(cfg: dict) -> list:
     sea = cfg["sea"]
     keys = ("spring_stiffness", "rotor_inertia", "rotor_damping", "rotor_friction", "spring_damping",
             "motor_torque_limit")
-    return [_core.SeaParameters(*(float(sea[k][j]) for k in keys)) for j in range(len(sea["spring_stiffness"]))]
+    scale = {k: 1.0 for k in keys} | {"motor_torque_limit": cfg["actuator_limits"]["scale"]}
+    return [_core.SeaParameters(*(float(sea[k][j]) * scale[k] for k in keys)) for j in range(len(sea["spring_stiffness"]))]
 
 
 def _sea_config(sc, cfg: dict) -> None:
@@ -191,7 +194,8 @@ def sim_config(cfg: dict, info, seed: int, pushes=(), support_time: float = 0.0)
         _sea_config(sc, cfg)
     else:
         dd = cfg["direct_drive"]
-        sc.direct_drives = [_core.DirectDriveParameters(float(lim), float(dd["time_constant"])) for lim in dd["torque_limit"]]
+        sc.direct_drives = [_core.DirectDriveParameters(float(lim) * cfg["actuator_limits"]["scale"], float(dd["time_constant"]))
+                            for lim in dd["torque_limit"]]
     sens = _core.SensorConfig()
     je, me, st, imu, mc, ct = (s["joint_encoder"], s["motor_encoder"], s["spring_torque"], s["imu"], s["mocap"],
                                s["contact"])

@@ -27,10 +27,10 @@
 // a lower-priority task's error leaks into a higher one by about w_{p+1}/w_p; Hume's and Bolt's
 // task sets have one priority level, where the two are the same.
 //
-// Contact switching (WBLC's relaxed contact): setNormalForceScale(c, s) bounds contact c's normal
-// force by s·f_max (and its lower bound drops to 0 when s < 1). A behaviour ramps s from 1 to 0 over
-// the lift transition and from 0 to 1 over the landing transition, in place of WBOSC's
-// transition-force ramp.
+// Contact switching (WBLC's relaxed contact): setNormalForceBound(c, b) bounds contact c's normal
+// force by min(b, f_max) (and its lower bound drops to 0 when b < f_max). A behaviour ramps b from
+// the foot's load down to 0 over the lift transition and from 0 up to its load over the landing
+// transition, in place of WBOSC's transition-force ramp.
 //
 // Internal forces (k ≥ 2): kUserReference tracks F_int,target = F_int,ref + K_F (F_int,ref −
 // F_int,act) (eq. 44's feedback with F_int,act from τ_sensor, eq. 6) with weight w_int; kStatics
@@ -100,8 +100,8 @@ class QpController : public WholeBodyController {
   Status compute(const RobotModel& model) noexcept override;
   void resetIntegrals() noexcept override;
   bool switchesByForceBounds() const noexcept override { return true; }
-  void setNormalForceScale(int contact, double scale) noexcept override;
-  double normalForceScale(int contact) const { return scale_[static_cast<std::size_t>(contact)]; }
+  void setNormalForceBound(int contact, double newtons) noexcept override;
+  double normalForceBound(int contact) const { return bound_[static_cast<std::size_t>(contact)]; }  // N
 
   const Eigen::VectorXd& torque() const override { return tau_; }
   const Eigen::VectorXd& predictedReactionForces() const override { return reaction_; }
@@ -136,7 +136,7 @@ class QpController : public WholeBodyController {
   ContactSet contacts_;
   std::vector<Task> tasks_;
   std::vector<double> weights_;  // per task
-  std::vector<double> scale_;    // per contact
+  std::vector<double> bound_;    // per contact: the normal force's upper bound (N)
   int na_ = 0, nv_ = 0, k_ = 0, n_int_ = 0, n_ = 0;
   std::unique_ptr<DenseQp> qp_, qp_eq_;  // the full problem; the equality-only fallback
   Eigen::MatrixXd H_, CE_, CI_, CI_empty_, T_, W_;

@@ -62,12 +62,12 @@ class WholeBodyController {
   virtual Status compute(const RobotModel& model) noexcept = 0;
   virtual void resetIntegrals() noexcept = 0;
 
-  // Contact switching by force bounds (QpController): the normal force of contact `contact` is
-  // bounded by scale × its maximum (scale in [0, 1]; 1: an ordinary contact, 0: the foot carries
-  // no load), until changed. A controller that switches contacts by a transition-force ramp
-  // instead (WboscController) says false and ignores the call.
+  // Contact switching by force bounds (QpController): the normal force of contact `contact` is at
+  // most `newtons` (N; 0: the foot carries no load; +infinity: the controller's own maximum, an
+  // ordinary contact), until changed. A controller that switches contacts by a transition-force
+  // ramp instead (WboscController) says false and ignores the call.
   virtual bool switchesByForceBounds() const noexcept { return false; }
-  virtual void setNormalForceScale(int contact, double scale) noexcept { (void)contact; (void)scale; }
+  virtual void setNormalForceBound(int contact, double newtons) noexcept { (void)contact; (void)newtons; }
 
   // ---- results of the last compute()
   virtual const Eigen::VectorXd& torque() const = 0;                   // N m, per actuated joint
