@@ -5,6 +5,7 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -340,11 +341,14 @@ int main() {
   wk.terrain_options.edge_keepout = 0.02;
   wk.terrain_options.drop_keepout = 0.04;
   // each built-in step strategy, with the same rules; the phase-space one also with each
-  // internal-force method of the dual support
-  for (const auto& [strategy, method] : {std::pair{"phase_space", "reference"}, {"dcm", "reference"},
-                                         {"phase_space", "statics"}, {"phase_space", "qp"}}) {
+  // internal-force method of the dual support, and with the QP controller in every phase
+  // (contact switching by force bounds through the transitions)
+  for (const auto& [strategy, method, controller] :
+       {std::tuple{"phase_space", "reference", "wbosc"}, {"dcm", "reference", "wbosc"}, {"phase_space", "statics", "wbosc"},
+        {"phase_space", "qp", "wbosc"}, {"phase_space", "reference", "qp"}, {"phase_space", "statics", "qp"}}) {
     wk.step_strategy = strategy;
     wk.internal_force_method = method;
+    wk.controller = controller;
     wbosc::WalkingBehavior walker(wk);
     wbosc::RobotCommand walk_cmd;
     walk_cmd.torque = Eigen::VectorXd::Zero(6);
@@ -376,8 +380,8 @@ int main() {
       for (int k = 0; k < 600; ++k) walk_tick(true);    // 0.4 s: rejected, then the safe state
       walk_allocations = scope.allocations();
     }
-    std::printf("allocations in 2100 stepping ticks, %s, internal force %s (%d steps, safe state %d): %ld\n", strategy,
-                method, walker.steps(), walker.safeState() ? 1 : 0, walk_allocations);
+    std::printf("allocations in 2100 stepping ticks, %s, internal force %s, controller %s (%d steps, safe state %d): %ld\n",
+                strategy, method, controller, walker.steps(), walker.safeState() ? 1 : 0, walk_allocations);
     CHECK(walk_allocations == 0);
     CHECK(walker.steps() >= 1 && walker.safeState() && walk_cmd.torque.allFinite());
   }
