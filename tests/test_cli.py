@@ -45,6 +45,12 @@ def test_bench_json(tmp_path):
     assert {f"wbosc.controller.dual.internal_force_{m}" for m in ("user", "statics", "qp")} <= names
     qp = next(rec for rec in records if rec["name"] == "wbosc.controller.dual.internal_force_qp")
     assert qp["qp_status"] == "optimal" and qp["qp_iterations"] >= 0
+    # the QP controller beside WBOSC, both solvers, with its iterations and size
+    qpc = {rec["name"]: rec for rec in records if rec["name"].startswith("qp.")}
+    assert set(qpc) == {f"qp.{p}.{s}.{solver}" for p in ("tick", "controller") for s in ("dual", "single")
+                        for solver in ("eiquadprog", "proxsuite")}
+    assert all(r["qp_status"] == "optimal" and r["ratio_to_wbosc"] > 0 for r in qpc.values())
+    assert qpc["qp.tick.dual.eiquadprog"]["qp_variables"] == 18 and qpc["qp.tick.dual.eiquadprog"]["qp_equalities"] == 12
     # the scaling record: the DoF, contact and level sweeps, each against its own model's floor
     scaling = [rec for rec in records if rec["name"].startswith("scaling.") and rec["name"] != "scaling.fit"]
     assert sorted(r["nv"] for r in scaling if r["sweep"] == "dof") == [12, 15, 18, 22, 26, 30]

@@ -252,3 +252,23 @@ def test_qp_controller_steps_in_the_realistic_world(hume_info):
     weight = hume_info.robot_model(tracked_frames=[]).total_mass * 9.81
     loads = lift_transition_end_loads(log)
     assert len(loads) >= 20 and np.median(loads) < 0.3 * weight
+
+
+@pytest.mark.parametrize("experiment,param,match", [
+    ("balance", "controller=mpc", "unknown controller 'mpc' (known: wbosc, qp)"),
+    ("stand", "controller=mpc", "unknown controller 'mpc' (known: wbosc, qp)"),
+    ("balance", "qp_solver=osqp", "unknown qp_solver 'osqp'"),
+])
+def test_unknown_controller_or_solver_exits_2_in_one_line(tmp_path, experiment, param, match):
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "wbosc.cli", "run", experiment, "--duration", "0.5", "--no-video", "--param", param,
+           "--out", str(tmp_path / "run")]
+    if param.startswith("qp_solver"):
+        cmd += ["--param", "controller=qp"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0]
+    assert not (tmp_path / "run").exists()
