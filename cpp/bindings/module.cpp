@@ -259,6 +259,17 @@ NB_MODULE(_core, mod) {
       .def("mass_matrix", [](const RobotModel& m) { return Eigen::MatrixXd(updatedModel(m).massMatrix()); })
       .def("mass_matrix_inverse",
            [](const RobotModel& m) { return Eigen::MatrixXd(updatedModel(m).massMatrixInverse()); })
+      .def(
+          "solve_mass_matrix",
+          [](const RobotModel& m, const Eigen::MatrixXd& x) {
+            if (x.rows() != m.nv())
+              throw nb::value_error(("solve_mass_matrix: x must have nv = " + std::to_string(m.nv()) + " rows, got " +
+                                     std::to_string(x.rows())).c_str());
+            Eigen::MatrixXd out = x;
+            updatedModel(m).solveMassMatrix(out);
+            return out;
+          },
+          "x"_a, "A⁻¹ x (x: nv rows, a matrix) from the mass matrix's Cholesky factor of the last update.")
       .def("coriolis", [](const RobotModel& m) { return Eigen::VectorXd(updatedModel(m).coriolis()); })
       .def("gravity", [](const RobotModel& m) { return Eigen::VectorXd(updatedModel(m).gravity()); })
       .def("com_position", [](const RobotModel& m) { return Eigen::Vector3d(updatedModel(m).comPosition()); })

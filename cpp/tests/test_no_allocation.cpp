@@ -1,5 +1,6 @@
 // RobotModel::update allocates nothing after construction (real-time contract).
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -133,6 +134,32 @@ int main() {
   CHECK(qp_fallbacks == 100);
   CHECK(tick_allocations == 0);
   CHECK(single.torque().allFinite());
+
+  // ---- what the tick leaves out and computes on demand (A⁻¹, the full Ψ): allocation-free too,
+  // and the same as the tick's own quantities
+  {
+    CHECK(model.update(q, v) == wbosc::Status::kOk);
+    CHECK(dual.compute(model) == wbosc::Status::kOk);
+    const wbosc::ContactSet& cs = dual.contacts();
+    long allocations_on_demand = -1;
+    double psi_actuated_error = 0.0, drift_error = 0.0;
+    {
+      alloc_counter::Scope scope;
+      const Eigen::MatrixXd& Ainv = model.massMatrixInverse();
+      const Eigen::MatrixXd& psi = cs.constrainedInverseInertia();
+      psi_actuated_error = (psi.rightCols(6) - cs.constrainedInverseInertiaActuated()).cwiseAbs().maxCoeff();
+      (void)Ainv;
+      allocations_on_demand = scope.allocations();
+    }
+    // c = J̄s J̇s q̇ + Ψ (b + g), here from the full Ψ (outside the counted scope: it allocates)
+    const Eigen::VectorXd drift = cs.supportJacobianBar() * cs.supportJdotQdot() + cs.constrainedInverseInertia() * cs.biasForces();
+    drift_error = (drift - cs.driftAcceleration()).cwiseAbs().maxCoeff() / std::max(1.0, drift.cwiseAbs().maxCoeff());
+    std::printf("on demand: %ld allocations; |Ψ Uᵀ − Ψ.rightCols| %.3g, drift %.3g\n", allocations_on_demand,
+                psi_actuated_error, drift_error);
+    CHECK(allocations_on_demand == 0);
+    CHECK(psi_actuated_error < 1e-12);
+    CHECK(drift_error < 1e-12);
+  }
 
   // ---- the estimator (Appendix C): gyro samples, mocap frames (fit, outlier pass, quaternion by
   // certified power iteration, gyro replay) and the per-tick base state, at the loop's rates

@@ -30,6 +30,36 @@ int main() {
   CHECK_NEAR(model.gravity()[2], model.totalMass() * 9.81, 1e-9);
   // the CoM velocity is the CoM Jacobian times v
   CHECK((model.comVelocity() - model.comJacobian() * v).norm() < 1e-12);
+  // solves against the factor: the same as A⁻¹ (computed on demand) times the right-hand side
+  {
+    const Eigen::MatrixXd Ainv = model.massMatrixInverse();
+    CHECK((Ainv - Ainv.transpose()).norm() < 1e-12 * Ainv.norm());
+    Eigen::MatrixXd X = Eigen::MatrixXd::Random(12, 9);
+    Eigen::MatrixXd Y = X;
+    model.solveMassMatrix(Y);
+    CHECK((Y - Ainv * X).norm() < 1e-12 * (Ainv * X).norm());
+    CHECK((A * Y - X).norm() < 1e-9 * X.norm());
+    Eigen::VectorXd y = X.col(0);
+    model.solveMassMatrix(y);
+    CHECK((y - Y.col(0)).norm() < 1e-14 * Y.col(0).norm());
+    Eigen::MatrixXd wide = Eigen::MatrixXd::Random(12, 60);  // beyond the workspace: Pinocchio's solve
+    Eigen::MatrixXd wide_solved = wide;
+    model.solveMassMatrix(wide_solved);
+    CHECK((wide_solved - Ainv * wide).norm() < 1e-12 * (Ainv * wide).norm());
+    Eigen::MatrixXd cols(12, 6);
+    model.massMatrixInverseActuatedColumns(cols);
+    CHECK((cols - Ainv.rightCols(6)).norm() < 1e-12 * Ainv.norm());
+    Eigen::MatrixXd wrong_rows = Eigen::MatrixXd::Ones(11, 2);
+    model.solveMassMatrix(wrong_rows);  // left unchanged
+    CHECK((wrong_rows - Eigen::MatrixXd::Ones(11, 2)).norm() == 0.0);
+    // a new update gives a new A⁻¹ (not the cached one of the previous state)
+    Eigen::VectorXd q2 = q;
+    q2[8] += 0.3;
+    CHECK(model.update(q2, v) == wbosc::Status::kOk);
+    CHECK((model.massMatrix() * model.massMatrixInverse() - Eigen::MatrixXd::Identity(12, 12)).norm() < 1e-9);
+    CHECK((model.massMatrixInverse() - Ainv).norm() > 1e-6);
+    CHECK(model.update(q, v) == wbosc::Status::kOk);
+  }
 
   // errors as values, previous results kept
   const Eigen::MatrixXd A_before = A;

@@ -31,8 +31,10 @@ ContactSet::ContactSet(const RobotModel& model, std::vector<ContactSpec> contact
   const int r = rows();
   Js_ = Eigen::MatrixXd::Zero(r, nv_);
   AinvJsT_ = Eigen::MatrixXd::Zero(nv_, r);
+  solves_ = Eigen::MatrixXd::Zero(nv_, r + na_ + 1);
   JsAinvJsT_ = Eigen::MatrixXd::Zero(r, r);
   Jbar_ = Eigen::MatrixXd::Zero(nv_, r);
+  psiUt_ = Eigen::MatrixXd::Zero(nv_, na_);
   psi_ = Eigen::MatrixXd::Zero(nv_, nv_);
   phi_ = Eigen::MatrixXd::Zero(na_, na_);
   Lstar_ = Eigen::MatrixXd::Zero(na_, na_);
@@ -58,14 +60,24 @@ Status ContactSet::update(const RobotModel& model) noexcept {
     Jsdqd_.segment<3>(3 * i) = model.frameJdotQdot(f).head<3>();
     positions_[static_cast<std::size_t>(i)] = model.framePosition(f);
   }
-  const Eigen::MatrixXd& Ainv = model.massMatrixInverse();
-  AinvJsT_.noalias() = Ainv * Js_.transpose();
+  model_ = &model;
+  psi_current_ = false;
+  // one solve against the model's factor for every column needed: [A⁻¹Jsᵀ | A⁻¹Uᵀ | A⁻¹(b + g)]
+  const int r = rows();
+  bg_ = model.coriolis() + model.gravity();
+  solves_.leftCols(r) = Js_.transpose();
+  solves_.middleCols(r, na_).topRows(nv_ - na_).setZero();
+  solves_.middleCols(r, na_).bottomRows(na_).setIdentity();
+  solves_.col(r + na_) = bg_;
+  model.solveMassMatrix(solves_);
+  AinvJsT_ = solves_.leftCols(r);
   JsAinvJsT_.noalias() = Js_ * AinvJsT_;
   if (lambda_s_.compute(JsAinvJsT_, kSupportTolerance) < 0) return Status::kFactorizationFailed;
   Jbar_.noalias() = AinvJsT_ * lambda_s_.pinv();
-  psi_ = Ainv;
-  psi_.noalias() -= Jbar_ * AinvJsT_.transpose();
-  phi_ = psi_.bottomRightCorner(na_, na_);
+  // Ψ Uᵀ = A⁻¹Uᵀ − J̄s (A⁻¹Jsᵀ)ᵀ Uᵀ: the actuated columns of A⁻¹ and the actuated rows of A⁻¹Jsᵀ
+  psiUt_ = solves_.middleCols(r, na_);
+  psiUt_.noalias() -= Jbar_ * AinvJsT_.bottomRows(na_).transpose();
+  phi_ = psiUt_.bottomRows(na_);
   // Φ's null space is known: torques Uᵀv = Jsᵀ f balanced by internal contact forces f = Wᵀ t
   // (Ψ Jsᵀ = 0), so v = (Js U)ᵀ Wᵀ t. The hinted pseudo-inverse checks and falls back itself.
   int rank;
@@ -79,10 +91,21 @@ Status ContactSet::update(const RobotModel& model) noexcept {
   if (rank < 0) return Status::kFactorizationFailed;
   Lstar_.setIdentity();
   Lstar_.noalias() -= phi_ * phi_pinv_.pinv();
-  bg_ = model.coriolis() + model.gravity();
-  drift_.noalias() = Jbar_ * Jsdqd_;
-  drift_.noalias() += psi_ * bg_;
+  // c = J̄s J̇s q̇ + Ψ (b + g) = A⁻¹(b + g) + J̄s (J̇s q̇ − Js A⁻¹(b + g))
+  drift_ = solves_.col(r + na_);
+  tmp_rows_ = Jsdqd_;
+  tmp_rows_.noalias() -= Js_ * drift_;
+  drift_.noalias() += Jbar_ * tmp_rows_;
   return Status::kOk;
+}
+
+const Eigen::MatrixXd& ContactSet::constrainedInverseInertia() const {
+  if (!psi_current_ && model_) {
+    psi_ = model_->massMatrixInverse();
+    psi_.noalias() -= Jbar_ * AinvJsT_.transpose();
+    psi_current_ = true;
+  }
+  return psi_;
 }
 
 void ContactSet::reactionForces(const RobotModel& model, const Eigen::Ref<const Eigen::VectorXd>& tau,
@@ -99,7 +122,7 @@ Eigen::MatrixXd ContactSet::nullSpaceProjector() const {
 }
 
 Eigen::MatrixXd ContactSet::dynamicallyConsistentInverseUNs() const {
-  return psi_.rightCols(na_) * phi_pinv_.pinv();
+  return psiUt_ * phi_pinv_.pinv();
 }
 
 void ContactSet::internalForceMatrix(Eigen::Ref<Eigen::MatrixXd> w) const noexcept {

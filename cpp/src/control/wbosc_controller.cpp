@@ -107,7 +107,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
   const Status cs = contacts_.update(model);
   if (cs != Status::kOk) return fail(cs);
 
-  const Eigen::MatrixXd& psi = contacts_.constrainedInverseInertia();
+  const Eigen::MatrixXd& psi_ut = contacts_.constrainedInverseInertiaActuated();  // Ψ Uᵀ
   const Eigen::MatrixXd& phi_pinv = contacts_.actuatedInverseInertiaPinv();
   const Eigen::VectorXd& drift = contacts_.driftAcceleration();
 
@@ -122,7 +122,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
       t.update(model);
       t.computeCommand(options_.dt);
       const int m = t.dim();
-      L.G.middleRows(row, m).noalias() = t.jacobian * psi.rightCols(na_);  // G = J Ψ Uᵀ
+      L.G.middleRows(row, m).noalias() = t.jacobian * psi_ut;  // G = J Ψ Uᵀ
       // r = u − a, a = J̇q̇ − J c
       L.r.segment(row, m) = t.command - t.jdot_qdot;
       L.r.segment(row, m).noalias() += t.jacobian * drift;

@@ -51,6 +51,13 @@ struct RobotModel::Impl {
   Eigen::VectorXd q, v, a_zero, joint_pos;
   Eigen::MatrixXd A, Ainv;
   Eigen::VectorXd b, g;
+  // A⁻¹ is not part of update(): massMatrixInverse() computes it from the factorisation on the
+  // first call after an update (the tick's users solve against the factor instead)
+  bool ainv_current = false;
+  // solves against the factor (solveMassMatrix): each dof's parent dof (−1: the root), and a
+  // row-major workspace so that the row operations of the sparse substitutions are contiguous
+  std::vector<int> dof_parent;
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> solve_work;
   Eigen::Vector3d com, vcom, acom;
   Matrix3Xd Jcom;
   std::vector<Eigen::Vector3d> frame_pos;
@@ -270,6 +277,8 @@ RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& op
   m.a_zero = Eigen::VectorXd::Zero(nv);
   m.A = Eigen::MatrixXd::Zero(nv, nv);
   m.Ainv = Eigen::MatrixXd::Zero(nv, nv);
+  m.dof_parent.assign(m.data.parents_fromRow.begin(), m.data.parents_fromRow.end());
+  m.solve_work = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>::Zero(nv, 4 * nv + 8);
   m.b = Eigen::VectorXd::Zero(nv);
   m.g = Eigen::VectorXd::Zero(nv);
   m.com.setZero();
@@ -385,11 +394,10 @@ Status RobotModel::setState(const Eigen::Ref<const Eigen::VectorXd>& q,
 
 void RobotModel::computeKinematics() noexcept {
   Impl& m = *impl_;
+  // One forward pass to second order (q̈ = 0): placements, body velocities and bias
+  // accelerations (also RNEA's forward pass, for computeNonlinearEffects). The joint Jacobians
+  // and the CoM come from the CRBA's own forward pass (computeMassMatrix), not a third pass.
   pin::forwardKinematics(m.model, m.data, m.q, m.v, m.a_zero);
-  pin::centerOfMass(m.model, m.data, pin::ACCELERATION, false);
-  m.com = m.data.com[0];
-  m.vcom = m.data.vcom[0];
-  m.acom = m.data.acom[0];
   for (std::size_t k = 0; k < m.tracked_ids.size(); ++k) {
     const pin::SE3& oMf = pin::updateFramePlacement(m.model, m.data, m.tracked_ids[k]);
     m.frame_pos[k] = oMf.translation();
@@ -399,19 +407,25 @@ void RobotModel::computeKinematics() noexcept {
     m.frame_Jdqd[k].tail<3>() = acc.angular();
   }
   m.base_rot = pin::updateFramePlacement(m.model, m.data, m.base_frame).rotation();
-  // Also fills the joint Jacobians data.J used by the frame Jacobians below.
-  m.Jcom = pin::jacobianCenterOfMass(m.model, m.data, false);
-  for (std::size_t k = 0; k < m.tracked_ids.size(); ++k) {
-    m.frame_J[k].setZero();
-    pin::getFrameJacobian(m.model, m.data, m.tracked_ids[k], pin::LOCAL_WORLD_ALIGNED, m.frame_J[k]);
-  }
 }
 
 void RobotModel::computeMassMatrix() noexcept {
   Impl& m = *impl_;
-  pin::crba(m.model, m.data, m.q);
+  // The CRBA in the world convention: its forward pass fills the joint Jacobians data.J (world
+  // frame, as computeJointJacobians would) and its backward pass the composite inertias, whose
+  // root gives the CoM, and the centroidal momentum matrix Ag, whose linear rows are the linear
+  // momentum M_total v_com: Jcom = Ag_lin / M_total. (Pinocchio's centerOfMass and
+  // jacobianCenterOfMass would take two more passes over the tree for the same quantities.)
+  pin::crba(m.model, m.data, m.q, pin::Convention::WORLD);
   m.data.M.triangularView<Eigen::StrictlyLower>() = m.data.M.transpose().triangularView<Eigen::StrictlyLower>();
   m.A = m.data.M;
+  m.com = m.data.com[0];
+  m.Jcom.noalias() = (1.0 / m.total_mass) * m.data.Ag.topRows<3>();
+  m.vcom.noalias() = m.Jcom * m.v;
+  for (std::size_t k = 0; k < m.tracked_ids.size(); ++k) {
+    m.frame_J[k].setZero();
+    pin::getFrameJacobian(m.model, m.data, m.tracked_ids[k], pin::LOCAL_WORLD_ALIGNED, m.frame_J[k]);
+  }
 }
 
 void RobotModel::computeNonlinearEffects() noexcept {
@@ -440,12 +454,73 @@ void RobotModel::computeNonlinearEffects() noexcept {
     const pin::JointIndex parent = m.model.parents[static_cast<std::size_t>(i)];
     if (parent > 0) m.data.of[parent] += fi;
   }
+  // The root's summed force is the rate of change of the whole robot's momentum at q̈ = 0
+  // (no gravity in it): its linear part is M_total times the CoM's acceleration, J̇com q̇.
+  m.acom = m.data.of[1].linear() / m.total_mass;
 }
 
 void RobotModel::computeInverse() noexcept {
   Impl& m = *impl_;
   pin::cholesky::decompose(m.model, m.data);
-  pin::cholesky::computeMinv(m.model, m.data, m.Ainv);
+  m.ainv_current = false;
+}
+
+void RobotModel::solveMassMatrix(Eigen::Ref<Eigen::MatrixXd> x) const noexcept {
+  Impl& m = *impl_;
+  const int nv = m.model.nv;
+  const Eigen::Index cols = x.cols();
+  if (x.rows() != nv || cols == 0) return;
+  if (cols > m.solve_work.cols()) {  // beyond the workspace: Pinocchio's own solve, column by column
+    pin::cholesky::solve(m.model, m.data, x);
+    return;
+  }
+  // A = U D Uᵀ with U unit upper triangular and U(i, j) ≠ 0 only for i an ancestor of j (dofs
+  // in depth-first order: a descendant has the higher index). x ← U⁻ᵀ D⁻¹ U⁻¹ x by sparse
+  // substitution along each dof's ancestor chain, all right-hand sides at once: the same
+  // operations as pinocchio::cholesky::solve per column, without its per-segment overhead.
+  const Eigen::MatrixXd& U = m.data.U;
+  const int n = static_cast<int>(cols);
+  // the row operations run over a multiple of 4 columns (the workspace's width is one; the
+  // padding columns hold finite leftovers, are independent of the others and never read back):
+  // fixed-length inner loops the compiler unrolls and vectorises
+  const int n4 = (n + 3) & ~3;
+  double* w = m.solve_work.data();
+  const Eigen::Index ld = m.solve_work.cols();
+  for (int i = 0; i < nv; ++i)
+    for (int c = 0; c < n; ++c) w[i * ld + c] = x(i, c);
+  auto axpy = [n4](double* __restrict dst, const double* __restrict src, double u) {
+    for (int c = 0; c < n4; c += 4) {
+      dst[c] -= u * src[c];
+      dst[c + 1] -= u * src[c + 1];
+      dst[c + 2] -= u * src[c + 2];
+      dst[c + 3] -= u * src[c + 3];
+    }
+  };
+  for (int j = nv - 1; j > 0; --j) {  // U⁻¹: row j is final once its descendants are done
+    const double* wj = w + j * ld;
+    for (int i = m.dof_parent[static_cast<std::size_t>(j)]; i >= 0; i = m.dof_parent[static_cast<std::size_t>(i)])
+      axpy(w + i * ld, wj, U(i, j));
+  }
+  for (int i = 0; i < nv; ++i) {
+    const double d = m.data.Dinv[i];
+    double* wi = w + i * ld;
+    for (int c = 0; c < n4; ++c) wi[c] *= d;
+  }
+  for (int j = 1; j < nv; ++j) {  // U⁻ᵀ: row j from its (final) ancestors
+    double* wj = w + j * ld;
+    for (int i = m.dof_parent[static_cast<std::size_t>(j)]; i >= 0; i = m.dof_parent[static_cast<std::size_t>(i)])
+      axpy(wj, w + i * ld, U(i, j));
+  }
+  for (int i = 0; i < nv; ++i)
+    for (int c = 0; c < n; ++c) x(i, c) = w[i * ld + c];
+}
+
+void RobotModel::massMatrixInverseActuatedColumns(Eigen::Ref<Eigen::MatrixXd> out) const noexcept {
+  const Impl& m = *impl_;
+  const int na = m.model.nv - 6;
+  out.setZero();
+  out.bottomRows(na).setIdentity();
+  solveMassMatrix(out);
 }
 
 void RobotModel::computeDynamicsFloor() noexcept {
@@ -454,6 +529,7 @@ void RobotModel::computeDynamicsFloor() noexcept {
   pin::nonLinearEffects(m.model, m.data, m.q, m.v);
   pin::computeJointJacobians(m.model, m.data, m.q);
   pin::cholesky::decompose(m.model, m.data);
+  m.ainv_current = false;  // (the factor is of the same state; a later A⁻¹ comes from it)
 }
 
 Status RobotModel::update(const Eigen::Ref<const Eigen::VectorXd>& q,
@@ -477,7 +553,8 @@ Status RobotModel::update(const Eigen::Ref<const Eigen::VectorXd>& q,
 
 bool RobotModel::resultsFinite() const noexcept {
   const Impl& m = *impl_;
-  bool ok = m.A.allFinite() && m.Ainv.allFinite() && m.b.allFinite() && m.g.allFinite() && m.com.allFinite() &&
+  // (the factor's pivots instead of A⁻¹: A and D finite make every solve finite)
+  bool ok = m.A.allFinite() && m.data.Dinv.allFinite() && m.b.allFinite() && m.g.allFinite() && m.com.allFinite() &&
             m.vcom.allFinite() && m.acom.allFinite() && m.Jcom.allFinite() && m.base_rot.allFinite();
   for (std::size_t k = 0; ok && k < m.tracked_ids.size(); ++k)
     ok = m.frame_pos[k].allFinite() && m.frame_rot[k].allFinite() && m.frame_J[k].allFinite() &&
@@ -491,7 +568,14 @@ const Eigen::VectorXd& RobotModel::q() const { return impl_->q; }
 const Eigen::VectorXd& RobotModel::v() const { return impl_->v; }
 const Eigen::VectorXd& RobotModel::jointPositions() const { return impl_->joint_pos; }
 const Eigen::MatrixXd& RobotModel::massMatrix() const { return impl_->A; }
-const Eigen::MatrixXd& RobotModel::massMatrixInverse() const { return impl_->Ainv; }
+const Eigen::MatrixXd& RobotModel::massMatrixInverse() const {
+  Impl& m = *impl_;
+  if (!m.ainv_current && m.updated) {
+    pin::cholesky::computeMinv(m.model, m.data, m.Ainv);
+    m.ainv_current = true;
+  }
+  return m.Ainv;
+}
 const Eigen::VectorXd& RobotModel::coriolis() const { return impl_->b; }
 const Eigen::VectorXd& RobotModel::gravity() const { return impl_->g; }
 const Eigen::Vector3d& RobotModel::comPosition() const { return impl_->com; }

@@ -6,7 +6,9 @@
 //   Λs = (Js A⁻¹ Jsᵀ)⁺                                   (eq. 31)
 //   J̄s = A⁻¹ Jsᵀ Λs                                     (eq. 31, 33)
 //   Ns = I − J̄s Js                                      (eq. 34; on demand, for inspection)
-//   Ψ  = Ns A⁻¹ = A⁻¹ − J̄s Js A⁻¹   constrained inverse inertia (symmetric)
+//   Ψ  = Ns A⁻¹ = A⁻¹ − J̄s Js A⁻¹   constrained inverse inertia (symmetric; on demand: the
+//                                    tick uses Ψ Uᵀ = A⁻¹Uᵀ − J̄s (U A⁻¹ Jsᵀ)ᵀ only)
+//   All from solves against the model's Cholesky factor (A⁻¹Jsᵀ, A⁻¹Uᵀ, A⁻¹(b + g)), no A⁻¹.
 //   Φ  = U Ns A⁻¹ (U Ns)ᵀ = U Ψ Uᵀ   (the actuated block of Ψ), and its pseudo-inverse Φ⁺
 //   ŪNs = A⁻¹ (U Ns)ᵀ Φ⁺ = Ψ Uᵀ Φ⁺  dynamically consistent inverse of U Ns (eq. 33)
 //   L* = I − U Ns ŪNs = I − Φ Φ⁺    torques that produce no acceleration (eq. 39)
@@ -54,7 +56,12 @@ class ContactSet {
   const Eigen::VectorXd& supportJdotQdot() const { return Jsdqd_; }
   const Eigen::MatrixXd& supportInertia() const { return lambda_s_.pinv(); }
   const Eigen::MatrixXd& supportJacobianBar() const { return Jbar_; }
-  const Eigen::MatrixXd& constrainedInverseInertia() const { return psi_; }
+  // Ψ (nv x nv). Not part of update(): computed on the first call after it, from the model's
+  // A⁻¹ (RobotModel::massMatrixInverse(), itself on demand), so call it before the model's next
+  // update. No allocation. The tick needs only Ψ Uᵀ (below).
+  const Eigen::MatrixXd& constrainedInverseInertia() const;
+  // Ψ Uᵀ (nv x na): the actuated columns of Ψ, of the last update().
+  const Eigen::MatrixXd& constrainedInverseInertiaActuated() const { return psiUt_; }
   const Eigen::MatrixXd& actuatedInverseInertia() const { return phi_; }
   const Eigen::MatrixXd& actuatedInverseInertiaPinv() const { return phi_pinv_.pinv(); }
   const Eigen::MatrixXd& actuationNullProjector() const { return Lstar_; }  // L*
@@ -87,7 +94,11 @@ class ContactSet {
   std::vector<ContactSpec> specs_;
   std::vector<int> frame_index_;
   int nv_ = 0, na_ = 0;
-  Eigen::MatrixXd Js_, AinvJsT_, JsAinvJsT_, Jbar_, psi_, phi_, Lstar_, W_, null_hint_;
+  Eigen::MatrixXd Js_, AinvJsT_, JsAinvJsT_, Jbar_, psiUt_, phi_, Lstar_, W_, null_hint_;
+  Eigen::MatrixXd solves_;             // [A⁻¹Jsᵀ | A⁻¹Uᵀ | A⁻¹(b + g)] of the last update
+  mutable Eigen::MatrixXd psi_;        // full Ψ, on demand (constrainedInverseInertia())
+  mutable bool psi_current_ = false;
+  const RobotModel* model_ = nullptr;  // the model of the last update (for Ψ on demand)
   Eigen::VectorXd Jsdqd_, drift_, bg_, tmp_rows_, tmp_nv_;
   SymmetricPseudoInverse lambda_s_, phi_pinv_;
   std::vector<Eigen::Vector3d> positions_;

@@ -38,7 +38,7 @@ class SymmetricPseudoInverse {
                                   std::to_string(kMaxSize));
     work_ = BoundedMatrix::Zero(n, n);
     solver_ = Eigen::SelfAdjointEigenSolver<BoundedMatrix>(n);
-    llt_ = Eigen::LLT<BoundedMatrix>(n);
+    factor_ = BoundedMatrix::Zero(n, n);
     pinv_ = Eigen::MatrixXd::Zero(n, n);
     scaled_ = BoundedMatrix::Zero(n, n);
     inverse_values_ = BoundedVector::Zero(n);
@@ -59,10 +59,7 @@ class SymmetricPseudoInverse {
     // full rank under the same threshold, the pseudo-inverse is the inverse. Sufficient test:
     // λ_min ≥ 1/tr(M⁻¹) and λ_max ≤ tr(M), so 1/tr(M⁻¹) > tol · max(tr(M), floor) implies
     // λ_min > tol · max(λ_max, floor). Otherwise the eigen-decomposition decides the rank.
-    llt_.compute(work_);
-    if (llt_.info() == Eigen::Success) {
-      pinv_.setIdentity();
-      llt_.solveInPlace(pinv_);
+    if (choleskyInverse(n)) {
       const double trace_inverse = pinv_.trace();
       if (trace_inverse > 0.0 && std::isfinite(trace_inverse) &&
           1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)) {
@@ -120,10 +117,7 @@ class SymmetricPseudoInverse {
     const double s = trace / static_cast<double>(n);
     work_ = m;
     work_.noalias() += s * Q * Q.transpose();
-    llt_.compute(work_);
-    if (llt_.info() != Eigen::Success) return compute(m, relative_tolerance, absolute_floor);
-    pinv_.setIdentity();
-    llt_.solveInPlace(pinv_);
+    if (!choleskyInverse(n)) return compute(m, relative_tolerance, absolute_floor);
     const double trace_inverse = pinv_.trace();
     if (!(trace_inverse > 0.0) || !std::isfinite(trace_inverse) ||
         !(1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)))
@@ -139,9 +133,48 @@ class SymmetricPseudoInverse {
   Method method() const { return method_; }
 
  private:
+  // pinv_ = work_⁻¹ from the Cholesky factorisation work_ = L Lᵀ of its lower triangle (as
+  // Eigen::LLT reads it), false when a pivot is not positive (not positive definite). Plain
+  // loops: for these sizes (up to 24) Eigen's blocked triangular solves cost several times the
+  // arithmetic. pinv_ = L⁻ᵀ L⁻¹ is symmetric by construction.
+  bool choleskyInverse(Eigen::Index n) noexcept {
+    BoundedMatrix& L = factor_;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      double d = work_(j, j);
+      for (Eigen::Index k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+      if (!(d > 0.0)) return false;
+      const double ljj = std::sqrt(d);
+      L(j, j) = ljj;
+      for (Eigen::Index i = j + 1; i < n; ++i) {
+        double x = work_(i, j);
+        for (Eigen::Index k = 0; k < j; ++k) x -= L(i, k) * L(j, k);
+        L(i, j) = x / ljj;
+      }
+    }
+    // L⁻¹ in place of L (lower triangular): column j of L⁻¹ by forward substitution
+    BoundedMatrix& Li = scaled_;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      Li(j, j) = 1.0 / L(j, j);
+      for (Eigen::Index i = j + 1; i < n; ++i) {
+        double x = 0.0;
+        for (Eigen::Index k = j; k < i; ++k) x -= L(i, k) * Li(k, j);
+        Li(i, j) = x / L(i, i);
+      }
+    }
+    // work_⁻¹ = L⁻ᵀ L⁻¹: entry (i, j), i ≥ j, is Σ_{k ≥ i} L⁻¹(k, i) L⁻¹(k, j)
+    for (Eigen::Index j = 0; j < n; ++j) {
+      for (Eigen::Index i = j; i < n; ++i) {
+        double x = 0.0;
+        for (Eigen::Index k = i; k < n; ++k) x += Li(k, i) * Li(k, j);
+        pinv_(i, j) = x;
+        pinv_(j, i) = x;
+      }
+    }
+    return std::isfinite(pinv_.trace());
+  }
+
   Eigen::SelfAdjointEigenSolver<BoundedMatrix> solver_;
-  Eigen::LLT<BoundedMatrix> llt_;
-  BoundedMatrix work_, scaled_, basis_;
+  BoundedMatrix work_, scaled_, basis_, factor_;
   Eigen::MatrixXd pinv_;
   BoundedVector inverse_values_;
   int rank_ = 0;

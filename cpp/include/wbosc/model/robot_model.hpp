@@ -3,7 +3,8 @@
 // Built once from a URDF (the root link becomes a free-flyer base), it computes on every
 // update(q, v), with all memory allocated at construction:
 //   A   mass matrix (nv x nv, reflected rotor inertia added on the actuated diagonal as armature)
-//   A⁻¹ its inverse, from Pinocchio's sparse (tree-structured) Cholesky factorisation
+//   the sparse (tree-structured) Cholesky factorisation A = U D Uᵀ (Pinocchio's), for solves
+//   against A (solveMassMatrix); A⁻¹ itself only on demand (massMatrixInverse())
 //   b   Coriolis/centrifugal vector, g gravity vector (A q̈ + b + g = Uᵀτ + Jᵀf, paper eq. 28)
 //   the CoM position, velocity, Jacobian and J̇q̇
 //   for each tracked frame: position, rotation, 6 x nv Jacobian and 6-vector J̇q̇.
@@ -117,10 +118,11 @@ class RobotModel {
   // The parts of update(), in the order update() runs them; public for benchmarks and for
   // callers that need only some of them (each assumes the previous ones ran on this state).
   Status setState(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v) noexcept;
-  void computeKinematics() noexcept;       // forward kinematics (2nd order, q̈ = 0), CoM, Jacobians, frames
-  void computeMassMatrix() noexcept;       // CRBA + armature, symmetrised
-  void computeNonlinearEffects() noexcept; // b (RNEA) and g (from the CoM Jacobian)
-  void computeInverse() noexcept;          // sparse Cholesky of A and A⁻¹
+  void computeKinematics() noexcept;       // forward kinematics (2nd order, q̈ = 0), frame placements and J̇q̇
+  void computeMassMatrix() noexcept;       // CRBA (world convention) + armature, symmetrised; with it the
+                                           // joint and frame Jacobians, CoM position, velocity and Jacobian
+  void computeNonlinearEffects() noexcept; // b (RNEA's backward pass), g (from the CoM Jacobian), CoM J̇q̇
+  void computeInverse() noexcept;          // sparse Cholesky factorisation of A (A⁻¹ only on demand)
   // Benchmark reference ("dynamics floor"): Pinocchio's CRBA + nonlinear effects + joint
   // Jacobians + the Cholesky factorisation of A at the current state, nothing else.
   void computeDynamicsFloor() noexcept;
@@ -131,7 +133,17 @@ class RobotModel {
   // The joint positions of q() (see jointPositions(q, out)).
   const Eigen::VectorXd& jointPositions() const;
   const Eigen::MatrixXd& massMatrix() const;
+  // A⁻¹ (nv x nv), computed from the factorisation on the first call after an update (then kept
+  // until the next update): not part of update(), which the tick's own users do not need (they
+  // solve against the factor). No allocation; not safe to call from two threads at once.
   const Eigen::MatrixXd& massMatrixInverse() const;
+  // x ← A⁻¹ x in place (x: nv rows, any number of columns), with the factorisation of the last
+  // successful update: O(nv · depth) per column on the tree's sparsity. No allocation; x must
+  // have nv rows (else it is left unchanged).
+  void solveMassMatrix(Eigen::Ref<Eigen::MatrixXd> x) const noexcept;
+  // The actuated columns of A⁻¹, A⁻¹ Uᵀ (nv x na, U = [0 I] selects the actuated velocities),
+  // into out. No allocation.
+  void massMatrixInverseActuatedColumns(Eigen::Ref<Eigen::MatrixXd> out) const noexcept;
   const Eigen::VectorXd& coriolis() const;
   const Eigen::VectorXd& gravity() const;
   const Eigen::Vector3d& comPosition() const;
