@@ -551,15 +551,25 @@ Status RobotModel::update(const Eigen::Ref<const Eigen::VectorXd>& q,
   return Status::kOk;
 }
 
+namespace {
+// Σ 0·x over the entries: exactly 0 when every entry is finite, NaN otherwise (0·inf and 0·NaN
+// are NaN). One vectorised pass without branches, instead of one early-exit scan per matrix.
+template <typename Derived>
+double zeroIfFinite(const Eigen::DenseBase<Derived>& x) {
+  return (x.derived().array() * 0.0).sum();
+}
+}  // namespace
+
 bool RobotModel::resultsFinite() const noexcept {
   const Impl& m = *impl_;
-  // (the factor's pivots instead of A⁻¹: A and D finite make every solve finite)
-  bool ok = m.A.allFinite() && m.data.Dinv.allFinite() && m.b.allFinite() && m.g.allFinite() && m.com.allFinite() &&
-            m.vcom.allFinite() && m.acom.allFinite() && m.Jcom.allFinite() && m.base_rot.allFinite();
-  for (std::size_t k = 0; ok && k < m.tracked_ids.size(); ++k)
-    ok = m.frame_pos[k].allFinite() && m.frame_rot[k].allFinite() && m.frame_J[k].allFinite() &&
-         m.frame_Jdqd[k].allFinite();
-  return ok;
+  // (the factor instead of A⁻¹: A, U and D⁻¹ finite make every solve finite)
+  double z = zeroIfFinite(m.A) + zeroIfFinite(m.data.Dinv) + zeroIfFinite(m.data.U) + zeroIfFinite(m.b) + zeroIfFinite(m.g) +
+             zeroIfFinite(m.com) + zeroIfFinite(m.vcom) + zeroIfFinite(m.acom) + zeroIfFinite(m.Jcom) +
+             zeroIfFinite(m.base_rot);
+  for (std::size_t k = 0; k < m.tracked_ids.size(); ++k)
+    z += zeroIfFinite(m.frame_pos[k]) + zeroIfFinite(m.frame_rot[k]) + zeroIfFinite(m.frame_J[k]) +
+         zeroIfFinite(m.frame_Jdqd[k]);
+  return z == 0.0;
 }
 
 int RobotModel::lastErrorIndex() const { return impl_->last_error_index; }

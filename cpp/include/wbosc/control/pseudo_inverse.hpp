@@ -139,26 +139,28 @@ class SymmetricPseudoInverse {
   // arithmetic. pinv_ = L⁻ᵀ L⁻¹ is symmetric by construction.
   bool choleskyInverse(Eigen::Index n) noexcept {
     BoundedMatrix& L = factor_;
+    double* inv_diag = inverse_values_.data();  // 1 / L(j, j): one division per pivot, not per entry
     for (Eigen::Index j = 0; j < n; ++j) {
       double d = work_(j, j);
       for (Eigen::Index k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
       if (!(d > 0.0)) return false;
       const double ljj = std::sqrt(d);
       L(j, j) = ljj;
+      inv_diag[j] = 1.0 / ljj;
       for (Eigen::Index i = j + 1; i < n; ++i) {
         double x = work_(i, j);
         for (Eigen::Index k = 0; k < j; ++k) x -= L(i, k) * L(j, k);
-        L(i, j) = x / ljj;
+        L(i, j) = x * inv_diag[j];
       }
     }
-    // L⁻¹ in place of L (lower triangular): column j of L⁻¹ by forward substitution
+    // L⁻¹ (lower triangular): column j by forward substitution
     BoundedMatrix& Li = scaled_;
     for (Eigen::Index j = 0; j < n; ++j) {
-      Li(j, j) = 1.0 / L(j, j);
+      Li(j, j) = inv_diag[j];
       for (Eigen::Index i = j + 1; i < n; ++i) {
         double x = 0.0;
         for (Eigen::Index k = j; k < i; ++k) x -= L(i, k) * Li(k, j);
-        Li(i, j) = x / L(i, i);
+        Li(i, j) = x * inv_diag[i];
       }
     }
     // work_⁻¹ = L⁻ᵀ L⁻¹: entry (i, j), i ≥ j, is Σ_{k ≥ i} L⁻¹(k, i) L⁻¹(k, j)
