@@ -330,7 +330,29 @@ def bench_loop(duration: float = 5.0, repeats: int = 5) -> list[dict]:
              "ratio_to_physics_only": float(paired)},
             {"name": "loop.physics_only", "real_time_factor": float(np.median(physics)),
              "build_type": _core.build_type, "duration_s": duration, "repeats": repeats,
-             "physics_timestep_s": step}]
+             "physics_timestep_s": step}] + bench_loop_balance(duration, repeats)
+
+
+def bench_loop_balance(duration: float = 5.0, repeats: int = 5) -> list[dict]:
+    """The realistic balance loop (`wbosc run balance`: the walking behaviour standing and
+    stepping in place, estimator, sensor noise and delays): its real-time factor and where its wall
+    time goes by the world's own timing (physics, robot software, logging; the rest is sensors,
+    message delivery and the DSPs), medians over `repeats` seeds. There is no torque replay for it,
+    so no ratio to physics only; `share_physics` bounds that ratio from above (the replay runs the
+    same physics without the robot software's cache misses in between)."""
+    from .experiments import balance
+
+    balance.simulate(preset="realistic", seed=0, duration=1.0)  # warm-up (discarded)
+    rtf, shares = [], []
+    for r in range(repeats):
+        _, timing, _, _ = balance.simulate(preset="realistic", seed=r, duration=duration)
+        rtf.append(timing["sim_time"] / timing["wall"])
+        shares.append((timing["physics"] / timing["wall"], timing["robot"] / timing["wall"],
+                       timing["logging"] / timing["wall"]))
+    share = np.median(np.array(shares), axis=0)
+    return [{"name": "loop.balance", "real_time_factor": float(np.median(rtf)), "build_type": _core.build_type,
+             "share_physics": float(share[0]), "share_robot_software": float(share[1]),
+             "share_logging": float(share[2]), "duration_s": duration, "repeats": repeats}]
 
 
 def bench_estimator(samples: int) -> list[dict]:

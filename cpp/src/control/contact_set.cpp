@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "small_product.hpp"
+
 namespace wbosc {
 
 ContactSet::ContactSet(const RobotModel& model, std::vector<ContactSpec> contacts) : specs_(std::move(contacts)) {
@@ -62,8 +64,7 @@ Status ContactSet::update(const RobotModel& model) noexcept {
   }
   model_ = &model;
   psi_current_ = false;
-  // (the small products below are coefficient-wise (lazyProduct): for these sizes Eigen's blocked
-  // matrix product spends more on its set-up than on the arithmetic)
+  // (the small products below: coefficient-wise or blocked by their size, small_product.hpp)
   // one solve against the model's factor for every column needed: [A⁻¹Jsᵀ | A⁻¹Uᵀ | A⁻¹(b + g)]
   const int r = rows();
   bg_ = model.coriolis() + model.gravity();
@@ -73,12 +74,12 @@ Status ContactSet::update(const RobotModel& model) noexcept {
   solves_.col(r + na_) = bg_;
   model.solveMassMatrix(solves_);
   AinvJsT_ = solves_.leftCols(r);
-  JsAinvJsT_.noalias() = Js_.lazyProduct(AinvJsT_);
+  detail::setProduct(JsAinvJsT_, Js_, AinvJsT_);
   if (lambda_s_.compute(JsAinvJsT_, kSupportTolerance) < 0) return Status::kFactorizationFailed;
-  Jbar_.noalias() = AinvJsT_.lazyProduct(lambda_s_.pinv());
+  detail::setProduct(Jbar_, AinvJsT_, lambda_s_.pinv());
   // Ψ Uᵀ = A⁻¹Uᵀ − J̄s (A⁻¹Jsᵀ)ᵀ Uᵀ: the actuated columns of A⁻¹ and the actuated rows of A⁻¹Jsᵀ
   psiUt_ = solves_.middleCols(r, na_);
-  psiUt_.noalias() -= Jbar_.lazyProduct(AinvJsT_.bottomRows(na_).transpose());
+  detail::subtractProduct(psiUt_, Jbar_, AinvJsT_.bottomRows(na_).transpose());
   phi_ = psiUt_.bottomRows(na_);
   // Φ's null space is known: torques Uᵀv = Jsᵀ f balanced by internal contact forces f = Wᵀ t
   // (Ψ Jsᵀ = 0), so v = (Js U)ᵀ Wᵀ t. The hinted pseudo-inverse checks and falls back itself.
@@ -92,7 +93,7 @@ Status ContactSet::update(const RobotModel& model) noexcept {
   }
   if (rank < 0) return Status::kFactorizationFailed;
   Lstar_.setIdentity();
-  Lstar_.noalias() -= phi_.lazyProduct(phi_pinv_.pinv());
+  detail::subtractProduct(Lstar_, phi_, phi_pinv_.pinv());
   // c = J̄s J̇s q̇ + Ψ (b + g) = A⁻¹(b + g) + J̄s (J̇s q̇ − Js A⁻¹(b + g))
   drift_ = solves_.col(r + na_);
   tmp_rows_ = Jsdqd_;

@@ -6,6 +6,8 @@
 #include <map>
 #include <stdexcept>
 
+#include "small_product.hpp"
+
 namespace wbosc {
 
 WboscController::WboscController(const RobotModel& model, std::vector<ContactSpec> contacts,
@@ -111,8 +113,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
   const Eigen::MatrixXd& phi_pinv = contacts_.actuatedInverseInertiaPinv();
   const Eigen::VectorXd& drift = contacts_.driftAcceleration();
 
-  // ---- prioritized tasks (matrix products coefficient-wise, lazyProduct: at these sizes Eigen's
-  // blocked product costs more in set-up than in arithmetic)
+  // ---- prioritized tasks (the matrix products coefficient-wise or blocked by size: small_product.hpp)
   tau_task_.setZero();
   P_.setIdentity();
   for (std::size_t l = 0; l < levels_.size(); ++l) {
@@ -123,7 +124,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
       t.update(model);
       t.computeCommand(options_.dt);
       const int m = t.dim();
-      L.G.middleRows(row, m).noalias() = t.jacobian.lazyProduct(psi_ut);  // G = J Ψ Uᵀ
+      detail::setProduct(L.G.middleRows(row, m), t.jacobian, psi_ut);  // G = J Ψ Uᵀ
       // r = u − a, a = J̇q̇ − J c
       L.r.segment(row, m) = t.command - t.jdot_qdot;
       L.r.segment(row, m).noalias() += t.jacobian * drift;
@@ -133,23 +134,23 @@ Status WboscController::compute(const RobotModel& model) noexcept {
     L.r.noalias() -= L.G * tau_task_;  // coupling with the levels above
     // Scale of the level before projection, trace(G Φ⁺ Gᵀ): the pseudo-inverse threshold is
     // relative to it, so that what the levels above consumed counts as zero (not rescaled).
-    L.GpPhi.noalias() = L.G.lazyProduct(phi_pinv);
+    detail::setProduct(L.GpPhi, L.G, phi_pinv);
     const double scale = L.GpPhi.cwiseProduct(L.G).sum();
     if (l == 0) {
       L.Gp = L.G;                       // the first level: P = I, and G Φ⁺ is already there
     } else {
-      L.Gp.noalias() = L.G.lazyProduct(P_);        // G_{l|p}
-      L.GpPhi.noalias() = L.Gp.lazyProduct(phi_pinv);
+      detail::setProduct(L.Gp, L.G, P_);        // G_{l|p}
+      detail::setProduct(L.GpPhi, L.Gp, phi_pinv);
     }
-    L.M.noalias() = L.GpPhi.lazyProduct(L.Gp.transpose());
+    detail::setProduct(L.M, L.GpPhi, L.Gp.transpose());
     const int rank = L.lambda.compute(L.M, options_.task_tolerance, scale);
     if (rank < 0) return fail(Status::kFactorizationFailed);
     level_reports_[l].rank = rank;
     L.F.noalias() += L.lambda.pinv() * L.r;              // F = Λ*(u − a − G τ_prev) + f
     tau_task_.noalias() += L.GpPhi.transpose() * L.F;     // τ_l = J*_{l|p}ᵀ F, J*_{l|p} = G_{l|p} Φ⁺
     if (l + 1 == levels_.size()) break;                     // no level below needs P_l
-    L.lambda_Gp.noalias() = L.lambda.pinv().lazyProduct(L.Gp);
-    P_.noalias() -= L.GpPhi.transpose().lazyProduct(L.lambda_Gp);    // P_l = P_{l−1} − Φ⁺ G_{l|p}ᵀ Λ* G_{l|p}
+    detail::setProduct(L.lambda_Gp, L.lambda.pinv(), L.Gp);
+    detail::subtractProduct(P_, L.GpPhi.transpose(), L.lambda_Gp);    // P_l = P_{l−1} − Φ⁺ G_{l|p}ᵀ Λ* G_{l|p}
   }
 
   // ---- internal forces
@@ -195,7 +196,7 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
   // X = J̄*_{i|l} = L* U J̄s Wᵀ  (na x n_int)
   f_candidate_.setZero();
   JintT_.noalias() = Jbar.bottomRows(na_) * W.transpose();
-  X_.noalias() = Lstar.lazyProduct(JintT_);
+  detail::setProduct(X_, Lstar, JintT_);
   XtX_.noalias() = X_.transpose() * X_;
   xtx_pinv_.compute(XtX_, 1e-9);
   JintT_.noalias() = X_ * xtx_pinv_.pinv();  // J*_{i|l}ᵀ = X (XᵀX)⁺

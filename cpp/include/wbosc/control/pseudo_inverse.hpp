@@ -39,6 +39,7 @@ class SymmetricPseudoInverse {
     work_ = BoundedMatrix::Zero(n, n);
     solver_ = Eigen::SelfAdjointEigenSolver<BoundedMatrix>(n);
     factor_ = BoundedMatrix::Zero(n, n);
+    llt_ = Eigen::LLT<BoundedMatrix>(n);
     pinv_ = Eigen::MatrixXd::Zero(n, n);
     scaled_ = BoundedMatrix::Zero(n, n);
     inverse_values_ = BoundedVector::Zero(n);
@@ -134,10 +135,18 @@ class SymmetricPseudoInverse {
 
  private:
   // pinv_ = work_⁻¹ from the Cholesky factorisation work_ = L Lᵀ of its lower triangle (as
-  // Eigen::LLT reads it), false when a pivot is not positive (not positive definite). Plain
-  // loops: for these sizes (up to 24) Eigen's blocked triangular solves cost several times the
-  // arithmetic. pinv_ = L⁻ᵀ L⁻¹ is symmetric by construction.
+  // Eigen::LLT reads it), false when a pivot is not positive (not positive definite). Up to
+  // kPlainLoopsMax plain loops (pinv_ = L⁻ᵀ L⁻¹, symmetric by construction): at these sizes
+  // Eigen's blocked triangular solves cost several times the arithmetic; beyond, Eigen's LLT.
+  static constexpr Eigen::Index kPlainLoopsMax = 12;
   bool choleskyInverse(Eigen::Index n) noexcept {
+    if (n > kPlainLoopsMax) {
+      llt_.compute(work_);
+      if (llt_.info() != Eigen::Success) return false;
+      pinv_.setIdentity();
+      llt_.solveInPlace(pinv_);
+      return std::isfinite(pinv_.trace());
+    }
     BoundedMatrix& L = factor_;
     double* inv_diag = inverse_values_.data();  // 1 / L(j, j): one division per pivot, not per entry
     for (Eigen::Index j = 0; j < n; ++j) {
@@ -176,6 +185,7 @@ class SymmetricPseudoInverse {
   }
 
   Eigen::SelfAdjointEigenSolver<BoundedMatrix> solver_;
+  Eigen::LLT<BoundedMatrix> llt_;
   BoundedMatrix work_, scaled_, basis_, factor_;
   Eigen::MatrixXd pinv_;
   BoundedVector inverse_values_;
