@@ -394,10 +394,37 @@ Status RobotModel::setState(const Eigen::Ref<const Eigen::VectorXd>& q,
 
 void RobotModel::computeKinematics() noexcept {
   Impl& m = *impl_;
-  // One forward pass to second order (q̈ = 0): placements, body velocities and bias
-  // accelerations (also RNEA's forward pass, for computeNonlinearEffects). The joint Jacobians
-  // and the CoM come from the CRBA's own forward pass (computeMassMatrix), not a third pass.
-  pin::forwardKinematics(m.model, m.data, m.q, m.v, m.a_zero);
+  // One pass over the tree for everything geometric: the CRBA in the world convention. Its
+  // forward pass gives the placements and the joint Jacobians data.J (world frame, as
+  // computeJointJacobians would), its backward pass the mass matrix, the composite inertias
+  // (whose root gives the CoM) and the centroidal momentum matrix Ag, whose linear rows are the
+  // linear momentum M_total v_com: Jcom = Ag_lin / M_total. (Before: forwardKinematics,
+  // centerOfMass, jacobianCenterOfMass and the CRBA, four passes.)
+  pin::crba(m.model, m.data, m.q, pin::Convention::WORLD);
+  // Body velocities and bias accelerations (q̈ = 0) from the joint Jacobians, in the world frame
+  // (spatial vectors at the world origin): ov_i = ov_λ + J_i q̇_i, oa_i = oa_λ + ov_i × J_i q̇_i
+  // (the joint's motion subspace moves with body i). Stored in the local frames as
+  // forwardKinematics(q, v, 0) would (v_i = ⁱX_o ov_i; the same for a spatial acceleration):
+  // RNEA's forward pass, for computeNonlinearEffects, and the frames' J̇q̇ below.
+  const int nj = static_cast<int>(m.model.njoints);
+  for (int i = 1; i < nj; ++i) {
+    const auto& joint = m.model.joints[static_cast<std::size_t>(i)];
+    pin::Motion vJ = pin::Motion::Zero();
+    for (int c = joint.idx_v(); c < joint.idx_v() + joint.nv(); ++c) vJ.toVector() += m.data.J.col(c) * m.v[c];
+    const pin::JointIndex parent = m.model.parents[static_cast<std::size_t>(i)];
+    pin::Motion& ov = m.data.ov[static_cast<std::size_t>(i)];
+    pin::Motion& oa = m.data.oa[static_cast<std::size_t>(i)];
+    if (parent > 0) {
+      ov = m.data.ov[parent] + vJ;
+      oa = m.data.oa[parent] + ov.cross(vJ);
+    } else {
+      ov = vJ;
+      oa = ov.cross(vJ);
+    }
+    const pin::SE3& oMi = m.data.oMi[static_cast<std::size_t>(i)];
+    m.data.v[static_cast<std::size_t>(i)] = oMi.actInv(ov);
+    m.data.a[static_cast<std::size_t>(i)] = oMi.actInv(oa);
+  }
   for (std::size_t k = 0; k < m.tracked_ids.size(); ++k) {
     const pin::SE3& oMf = pin::updateFramePlacement(m.model, m.data, m.tracked_ids[k]);
     m.frame_pos[k] = oMf.translation();
@@ -405,27 +432,20 @@ void RobotModel::computeKinematics() noexcept {
     const pin::Motion acc = pin::getFrameClassicalAcceleration(m.model, m.data, m.tracked_ids[k], pin::LOCAL_WORLD_ALIGNED);
     m.frame_Jdqd[k].head<3>() = acc.linear();
     m.frame_Jdqd[k].tail<3>() = acc.angular();
+    m.frame_J[k].setZero();
+    pin::getFrameJacobian(m.model, m.data, m.tracked_ids[k], pin::LOCAL_WORLD_ALIGNED, m.frame_J[k]);
   }
   m.base_rot = pin::updateFramePlacement(m.model, m.data, m.base_frame).rotation();
+  m.com = m.data.com[0];
+  m.Jcom.noalias() = (1.0 / m.total_mass) * m.data.Ag.topRows<3>();
+  m.vcom.noalias() = m.Jcom * m.v;
 }
 
 void RobotModel::computeMassMatrix() noexcept {
   Impl& m = *impl_;
-  // The CRBA in the world convention: its forward pass fills the joint Jacobians data.J (world
-  // frame, as computeJointJacobians would) and its backward pass the composite inertias, whose
-  // root gives the CoM, and the centroidal momentum matrix Ag, whose linear rows are the linear
-  // momentum M_total v_com: Jcom = Ag_lin / M_total. (Pinocchio's centerOfMass and
-  // jacobianCenterOfMass would take two more passes over the tree for the same quantities.)
-  pin::crba(m.model, m.data, m.q, pin::Convention::WORLD);
-  m.data.M.triangularView<Eigen::StrictlyLower>() = m.data.M.transpose().triangularView<Eigen::StrictlyLower>();
-  m.A = m.data.M;
-  m.com = m.data.com[0];
-  m.Jcom.noalias() = (1.0 / m.total_mass) * m.data.Ag.topRows<3>();
-  m.vcom.noalias() = m.Jcom * m.v;
-  for (std::size_t k = 0; k < m.tracked_ids.size(); ++k) {
-    m.frame_J[k].setZero();
-    pin::getFrameJacobian(m.model, m.data, m.tracked_ids[k], pin::LOCAL_WORLD_ALIGNED, m.frame_J[k]);
-  }
+  // (the CRBA ran with the kinematics: its upper triangle, armature included, is data.M)
+  m.A.triangularView<Eigen::Upper>() = m.data.M.triangularView<Eigen::Upper>();
+  m.A.triangularView<Eigen::StrictlyLower>() = m.data.M.transpose().triangularView<Eigen::StrictlyLower>();
 }
 
 void RobotModel::computeNonlinearEffects() noexcept {

@@ -118,9 +118,10 @@ class RobotModel {
   // The parts of update(), in the order update() runs them; public for benchmarks and for
   // callers that need only some of them (each assumes the previous ones ran on this state).
   Status setState(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& v) noexcept;
-  void computeKinematics() noexcept;       // forward kinematics (2nd order, q̈ = 0), frame placements and J̇q̇
-  void computeMassMatrix() noexcept;       // CRBA (world convention) + armature, symmetrised; with it the
-                                           // joint and frame Jacobians, CoM position, velocity and Jacobian
+  void computeKinematics() noexcept;       // CRBA (world convention; placements, joint Jacobians, CoM,
+                                           // mass matrix) + body velocities and bias accelerations (q̈ = 0),
+                                           // frame placements, Jacobians and J̇q̇, CoM velocity and Jacobian
+  void computeMassMatrix() noexcept;       // A: the CRBA's upper triangle (armature included), symmetrised
   void computeNonlinearEffects() noexcept; // b (RNEA's backward pass), g (from the CoM Jacobian), CoM J̇q̇
   void computeInverse() noexcept;          // sparse Cholesky factorisation of A (A⁻¹ only on demand)
   // Benchmark reference ("dynamics floor"): Pinocchio's CRBA + nonlinear effects + joint
