@@ -38,8 +38,12 @@ def test_bench_json(tmp_path):
     names = {rec["name"] for rec in records}
     assert {"model.update", "model.update.python", "model.update.mass_matrix"} <= names
     loops = {rec["name"]: rec for rec in records if "real_time_factor" in rec}
-    assert set(loops) == {"loop.stand", "loop.physics_only"}
+    assert set(loops) == {"loop.stand", "loop.physics_only", "loop.balance"}
     assert all(rec["real_time_factor"] > 0 for rec in loops.values())
+    # the balance loop's wall time by the world's own timing: physics and robot software, both there
+    bal = loops["loop.balance"]
+    assert 0 < bal["share_physics"] < 1 and 0 < bal["share_robot_software"] < 1
+    assert bal["share_physics"] + bal["share_robot_software"] + bal["share_logging"] <= 1.0
     assert {"wbosc.tick.dual", "wbosc.tick.single", "dynamics.floor.dual"} <= names
     # the internal-force methods side by side; method 2's QP solves at its state (no fallback timed)
     assert {f"wbosc.controller.dual.internal_force_{m}" for m in ("user", "statics", "qp")} <= names
