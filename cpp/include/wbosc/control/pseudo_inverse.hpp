@@ -140,45 +140,57 @@ class SymmetricPseudoInverse {
   // Eigen's blocked triangular solves cost several times the arithmetic; beyond, Eigen's LLT.
   static constexpr Eigen::Index kPlainLoopsMax = 12;
   bool choleskyInverse(Eigen::Index n) noexcept {
-    if (n > kPlainLoopsMax) {
+    if (n > kPlainLoopsMax || n > factor_.rows() || n > scaled_.rows() || pinv_.rows() != n || pinv_.cols() != n) {
       llt_.compute(work_);
       if (llt_.info() != Eigen::Success) return false;
       pinv_.setIdentity();
       llt_.solveInPlace(pinv_);
       return std::isfinite(pinv_.trace());
     }
-    BoundedMatrix& L = factor_;
-    double* inv_diag = inverse_values_.data();  // 1 / L(j, j): one division per pivot, not per entry
+    // Column-major n x n storage throughout (the work matrices are sized n x n). The factor is
+    // kept as R = Lᵀ (upper triangular), so that every inner product below runs over contiguous
+    // memory: row i of L is column i of R.
+    const Eigen::Index ld = n;
+    const double* __restrict W = work_.data();
+    double* __restrict R = factor_.data();       // R(k, i) = L(i, k) at R[k + i * ld]
+    double* __restrict Li = scaled_.data();      // L⁻¹, lower triangular, column-major
+    double* __restrict P = pinv_.data();
+    double* __restrict inv_diag = inverse_values_.data();  // 1 / L(j, j): one division per pivot
     for (Eigen::Index j = 0; j < n; ++j) {
-      double d = work_(j, j);
-      for (Eigen::Index k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+      const double* rj = R + j * ld;
+      double d = W[j + j * ld];
+      for (Eigen::Index k = 0; k < j; ++k) d -= rj[k] * rj[k];
       if (!(d > 0.0)) return false;
       const double ljj = std::sqrt(d);
-      L(j, j) = ljj;
+      R[j + j * ld] = ljj;
       inv_diag[j] = 1.0 / ljj;
       for (Eigen::Index i = j + 1; i < n; ++i) {
-        double x = work_(i, j);
-        for (Eigen::Index k = 0; k < j; ++k) x -= L(i, k) * L(j, k);
-        L(i, j) = x * inv_diag[j];
+        const double* ri = R + i * ld;
+        double x = W[i + j * ld];  // the lower triangle, as Eigen::LLT reads it
+        for (Eigen::Index k = 0; k < j; ++k) x -= ri[k] * rj[k];
+        R[j + i * ld] = x * inv_diag[j];
       }
     }
-    // L⁻¹ (lower triangular): column j by forward substitution
-    BoundedMatrix& Li = scaled_;
+    // L⁻¹: column j by forward substitution, Li(i, j) = −Σ_{j ≤ k < i} L(i, k) Li(k, j) / L(i, i)
     for (Eigen::Index j = 0; j < n; ++j) {
-      Li(j, j) = inv_diag[j];
+      double* lj = Li + j * ld;
+      lj[j] = inv_diag[j];
       for (Eigen::Index i = j + 1; i < n; ++i) {
+        const double* ri = R + i * ld;
         double x = 0.0;
-        for (Eigen::Index k = j; k < i; ++k) x -= L(i, k) * Li(k, j);
-        Li(i, j) = x * inv_diag[i];
+        for (Eigen::Index k = j; k < i; ++k) x -= ri[k] * lj[k];
+        lj[i] = x * inv_diag[i];
       }
     }
     // work_⁻¹ = L⁻ᵀ L⁻¹: entry (i, j), i ≥ j, is Σ_{k ≥ i} L⁻¹(k, i) L⁻¹(k, j)
     for (Eigen::Index j = 0; j < n; ++j) {
+      const double* lj = Li + j * ld;
       for (Eigen::Index i = j; i < n; ++i) {
+        const double* li = Li + i * ld;
         double x = 0.0;
-        for (Eigen::Index k = i; k < n; ++k) x += Li(k, i) * Li(k, j);
-        pinv_(i, j) = x;
-        pinv_(j, i) = x;
+        for (Eigen::Index k = i; k < n; ++k) x += li[k] * lj[k];
+        P[i + j * ld] = x;
+        P[j + i * ld] = x;
       }
     }
     return std::isfinite(pinv_.trace());
