@@ -58,7 +58,8 @@ class ContactSet {
   const Eigen::MatrixXd& supportJacobianBar() const { return Jbar_; }
   // Ψ (nv x nv). Not part of update(): computed on the first call after it, from the model's
   // A⁻¹ (RobotModel::massMatrixInverse(), itself on demand), so call it before the model's next
-  // update. No allocation. The tick needs only Ψ Uᵀ (below).
+  // update (and while that model object is alive where it was). No allocation. The tick needs
+  // only Ψ Uᵀ (below).
   const Eigen::MatrixXd& constrainedInverseInertia() const;
   // Ψ Uᵀ (nv x na): the actuated columns of Ψ, of the last update().
   const Eigen::MatrixXd& constrainedInverseInertiaActuated() const { return psiUt_; }
