@@ -38,6 +38,7 @@ class SymmetricPseudoInverse {
                                   std::to_string(kMaxSize));
     work_ = BoundedMatrix::Zero(n, n);
     solver_ = Eigen::SelfAdjointEigenSolver<BoundedMatrix>(n);
+    factor_ = BoundedMatrix::Zero(n, n);
     llt_ = Eigen::LLT<BoundedMatrix>(n);
     pinv_ = Eigen::MatrixXd::Zero(n, n);
     scaled_ = BoundedMatrix::Zero(n, n);
@@ -59,10 +60,7 @@ class SymmetricPseudoInverse {
     // full rank under the same threshold, the pseudo-inverse is the inverse. Sufficient test:
     // λ_min ≥ 1/tr(M⁻¹) and λ_max ≤ tr(M), so 1/tr(M⁻¹) > tol · max(tr(M), floor) implies
     // λ_min > tol · max(λ_max, floor). Otherwise the eigen-decomposition decides the rank.
-    llt_.compute(work_);
-    if (llt_.info() == Eigen::Success) {
-      pinv_.setIdentity();
-      llt_.solveInPlace(pinv_);
+    if (choleskyInverse(n)) {
       const double trace_inverse = pinv_.trace();
       if (trace_inverse > 0.0 && std::isfinite(trace_inverse) &&
           1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)) {
@@ -120,10 +118,7 @@ class SymmetricPseudoInverse {
     const double s = trace / static_cast<double>(n);
     work_ = m;
     work_.noalias() += s * Q * Q.transpose();
-    llt_.compute(work_);
-    if (llt_.info() != Eigen::Success) return compute(m, relative_tolerance, absolute_floor);
-    pinv_.setIdentity();
-    llt_.solveInPlace(pinv_);
+    if (!choleskyInverse(n)) return compute(m, relative_tolerance, absolute_floor);
     const double trace_inverse = pinv_.trace();
     if (!(trace_inverse > 0.0) || !std::isfinite(trace_inverse) ||
         !(1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)))
@@ -139,9 +134,71 @@ class SymmetricPseudoInverse {
   Method method() const { return method_; }
 
  private:
+  // pinv_ = work_⁻¹ from the Cholesky factorisation work_ = L Lᵀ of its lower triangle (as
+  // Eigen::LLT reads it), false when a pivot is not positive (not positive definite). Up to
+  // kPlainLoopsMax plain loops (pinv_ = L⁻ᵀ L⁻¹, symmetric by construction): at these sizes
+  // Eigen's blocked triangular solves cost several times the arithmetic; beyond, Eigen's LLT.
+  static constexpr Eigen::Index kPlainLoopsMax = 12;
+  bool choleskyInverse(Eigen::Index n) noexcept {
+    if (n > kPlainLoopsMax || n > factor_.rows() || n > scaled_.rows() || pinv_.rows() != n || pinv_.cols() != n) {
+      llt_.compute(work_);
+      if (llt_.info() != Eigen::Success) return false;
+      pinv_.setIdentity();
+      llt_.solveInPlace(pinv_);
+      return std::isfinite(pinv_.trace());
+    }
+    // Column-major n x n storage throughout (the work matrices are sized n x n). The factor is
+    // kept as R = Lᵀ (upper triangular), so that every inner product below runs over contiguous
+    // memory: row i of L is column i of R.
+    const Eigen::Index ld = n;
+    const double* __restrict W = work_.data();
+    double* __restrict R = factor_.data();       // R(k, i) = L(i, k) at R[k + i * ld]
+    double* __restrict Li = scaled_.data();      // L⁻¹, lower triangular, column-major
+    double* __restrict P = pinv_.data();
+    double* __restrict inv_diag = inverse_values_.data();  // 1 / L(j, j): one division per pivot
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const double* rj = R + j * ld;
+      double d = W[j + j * ld];
+      for (Eigen::Index k = 0; k < j; ++k) d -= rj[k] * rj[k];
+      if (!(d > 0.0)) return false;
+      const double ljj = std::sqrt(d);
+      R[j + j * ld] = ljj;
+      inv_diag[j] = 1.0 / ljj;
+      for (Eigen::Index i = j + 1; i < n; ++i) {
+        const double* ri = R + i * ld;
+        double x = W[i + j * ld];  // the lower triangle, as Eigen::LLT reads it
+        for (Eigen::Index k = 0; k < j; ++k) x -= ri[k] * rj[k];
+        R[j + i * ld] = x * inv_diag[j];
+      }
+    }
+    // L⁻¹: column j by forward substitution, Li(i, j) = −Σ_{j ≤ k < i} L(i, k) Li(k, j) / L(i, i)
+    for (Eigen::Index j = 0; j < n; ++j) {
+      double* lj = Li + j * ld;
+      lj[j] = inv_diag[j];
+      for (Eigen::Index i = j + 1; i < n; ++i) {
+        const double* ri = R + i * ld;
+        double x = 0.0;
+        for (Eigen::Index k = j; k < i; ++k) x -= ri[k] * lj[k];
+        lj[i] = x * inv_diag[i];
+      }
+    }
+    // work_⁻¹ = L⁻ᵀ L⁻¹: entry (i, j), i ≥ j, is Σ_{k ≥ i} L⁻¹(k, i) L⁻¹(k, j)
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const double* lj = Li + j * ld;
+      for (Eigen::Index i = j; i < n; ++i) {
+        const double* li = Li + i * ld;
+        double x = 0.0;
+        for (Eigen::Index k = i; k < n; ++k) x += li[k] * lj[k];
+        P[i + j * ld] = x;
+        P[j + i * ld] = x;
+      }
+    }
+    return std::isfinite(pinv_.trace());
+  }
+
   Eigen::SelfAdjointEigenSolver<BoundedMatrix> solver_;
   Eigen::LLT<BoundedMatrix> llt_;
-  BoundedMatrix work_, scaled_, basis_;
+  BoundedMatrix work_, scaled_, basis_, factor_;
   Eigen::MatrixXd pinv_;
   BoundedVector inverse_values_;
   int rank_ = 0;
