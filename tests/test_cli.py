@@ -81,7 +81,7 @@ def test_walking_tick_worst_case_record():
     # the worst case of the walking tick: every scenario, its tails, and a replay that did the
     # same work tick for tick (the closed loop is deterministic)
     walking = {rec["name"]: rec for rec in records if rec["name"].startswith("walking.tick.")}
-    assert set(walking) == {"walking.tick.flat", "walking.tick.push", "walking.tick.terrain"}
+    assert set(walking) == {"walking.tick.flat", "walking.tick.push", "walking.tick.terrain", "walking.tick.qp_push"}
     for rec in walking.values():
         assert rec["samples"] >= 900 and rec["replay_identical"]
         assert rec["median_us"] <= rec["p99_us"] <= rec["p99_9_us"] <= rec["max_us"]

@@ -432,7 +432,8 @@ def _walking_scenarios() -> list[tuple[str, dict]]:
     """The closed-loop runs of the worst-case record, each a (name, balance.simulate keywords):
     flat ground; 5 N s pushes (0.1 s, a new direction every 2 s from 3 s: the re-plans in the
     landing); the 7 cm platform crossing (the CoM surface of the perceived height map, curved
-    over the platform's edges, and the second plan with the footstep's own ground)."""
+    over the platform's edges, and the second plan with the footstep's own ground); the same pushes
+    with the QP controller in every phase (qp_push)."""
     from .experiments import balance
 
     golden = np.radians(137.5)
@@ -441,7 +442,8 @@ def _walking_scenarios() -> list[tuple[str, dict]]:
     terrain = balance.terrain_params("platform")
     return [("flat", {"duration": 70.0}),
             ("push", {"duration": 20.0, "pushes": pushes}),
-            ("terrain", {"duration": balance._terrain_duration(None), "params": terrain})]
+            ("terrain", {"duration": balance._terrain_duration(None), "params": terrain}),
+            ("qp_push", {"duration": 20.0, "pushes": pushes, "params": {"controller": "qp"}})]
 
 
 def _tick_outliers(rows, starts, threshold: float, replay=None) -> tuple[dict, list[dict]]:
