@@ -47,7 +47,6 @@ ContactForceQp::Status ContactForceQp::solve(const std::vector<ContactSpec>& con
     return status_ = Status::kFailed;
   if (!f_perp.allFinite() || !w_pinv_t.allFinite()) return status_ = Status::kNonFinite;
   const int facets = opt_.friction_facets;
-  const double apothem = std::cos(M_PI / facets);
   H_.setIdentity();
   H_ *= opt_.regularization;
   g_.setZero();
@@ -58,19 +57,12 @@ ContactForceQp::Status ContactForceQp::solve(const std::vector<ContactSpec>& con
     const double nn = spec.normal.norm();
     if (!(mu > 0.0) || !std::isfinite(mu) || !(nn > 0.0) || !std::isfinite(nn)) return status_ = Status::kNonFinite;
     const Eigen::Vector3d n = spec.normal / nn;
-    // tangent basis: t1 ⟂ n from the world axis least aligned with n, t2 = n × t1
-    Eigen::Vector3d axis = Eigen::Vector3d::UnitX();
-    if (std::abs(n.x()) > std::abs(n.y())) axis = Eigen::Vector3d::UnitY();
-    if (std::abs(n.dot(axis)) > std::abs(n.z())) axis = Eigen::Vector3d::UnitZ();
-    const Eigen::Vector3d t1 = (axis - n.dot(axis) * n).normalized();
-    const Eigen::Vector3d t2 = n.cross(t1);
     // f_c = −(F_⊥,c + B_c x): the ground force on the robot, affine in x
     Bc_ = -w_pinv_t.middleRows<3>(3 * c);
     const Eigen::Vector3d f0 = -f_perp.segment<3>(3 * c);
     // inequalities a ᵀ f ≥ 0 as CI x + ci0 ≥ 0, CI = aᵀ B_c, ci0 = aᵀ f0
     for (int j = 0; j < facets; ++j) {
-      const double phi = 2.0 * M_PI * j / facets;
-      const Eigen::Vector3d a = mu * apothem * n - (std::cos(phi) * t1 + std::sin(phi) * t2);
+      const Eigen::Vector3d a = frictionPyramidFacet(n, mu, facets, j);
       CI_.row(row).noalias() = a.transpose() * Bc_;
       ci0_[row++] = a.dot(f0);
     }
@@ -105,6 +97,16 @@ ContactForceQp::Status ContactForceQp::solve(const std::vector<ContactSpec>& con
   f_ref_ = f_perp;
   f_ref_.noalias() += w_pinv_t * x_;  // F_r,ref = F_⊥ + W⁺ x
   return status_ = Status::kOptimal;
+}
+
+Eigen::Vector3d frictionPyramidFacet(const Eigen::Vector3d& n, double mu, int facets, int j) noexcept {
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();
+  if (std::abs(n.x()) > std::abs(n.y())) axis = Eigen::Vector3d::UnitY();
+  if (std::abs(n.dot(axis)) > std::abs(n.z())) axis = Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d t1 = (axis - n.dot(axis) * n).normalized();
+  const Eigen::Vector3d t2 = n.cross(t1);
+  const double phi = 2.0 * M_PI * j / facets;
+  return mu * std::cos(M_PI / facets) * n - (std::cos(phi) * t1 + std::sin(phi) * t2);
 }
 
 const char* toString(ContactForceQp::Status s) {

@@ -1,5 +1,7 @@
 #include "wbosc/control/qp_controller.hpp"
 
+#include "wbosc/control/contact_force_qp.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -190,21 +192,12 @@ Status QpController::compute(const RobotModel& model) noexcept {
     row = 2 * na_;
   }
   const int facets = opt_.friction_facets;
-  const double apothem = std::cos(M_PI / facets);
   for (int c = 0; c < k_; ++c) {
     const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
     const Eigen::Vector3d& n = spec.normal;
-    // tangent basis: t1 ⟂ n from the world axis least aligned with n, t2 = n × t1
-    Eigen::Vector3d axis = Eigen::Vector3d::UnitX();
-    if (std::abs(n.x()) > std::abs(n.y())) axis = Eigen::Vector3d::UnitY();
-    if (std::abs(n.dot(axis)) > std::abs(n.z())) axis = Eigen::Vector3d::UnitZ();
-    const Eigen::Vector3d t1 = (axis - n.dot(axis) * n).normalized();
-    const Eigen::Vector3d t2 = n.cross(t1);
     const int col = nv_ + 3 * c;
     for (int j = 0; j < facets; ++j) {
-      const double phi = 2.0 * M_PI * j / facets;
-      const Eigen::Vector3d a = spec.friction * apothem * n - (std::cos(phi) * t1 + std::sin(phi) * t2);
-      CI_.block<1, 3>(row, col) = a.transpose();
+      CI_.block<1, 3>(row, col) = frictionPyramidFacet(n, spec.friction, facets, j).transpose();
       ci0_[row++] = 0.0;
     }
     // f_min ≤ n·f ≤ f_max for an ordinary contact; 0 ≤ n·f ≤ max(b, 1 mN) for one bounded below

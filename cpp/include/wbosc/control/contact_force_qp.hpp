@@ -82,6 +82,12 @@ class ContactForceQp {
 
 const char* toString(ContactForceQp::Status s);
 
+// Facet j (0..facets−1) of the friction pyramid inscribed in the cone of Coulomb coefficient mu
+// about the unit surface normal n: a_j = μ cos(π/m) n − (cos(2πj/m) t₁ + sin(2πj/m) t₂), with t₁ ⟂ n
+// from the world axis least aligned with n and t₂ = n × t₁. A force f is inside the pyramid iff
+// a_jᵀ f ≥ 0 for every j. Real-time safe.
+Eigen::Vector3d frictionPyramidFacet(const Eigen::Vector3d& n, double mu, int facets, int j) noexcept;
+
 // Method 1 (Sec. IV-B, statics): the internal forces x (n_int, N; in: the start of the search) that
 // maximise the smallest friction-cone margin min_c (μ_c f_n,c − |f_t,c|) of the ground forces
 // −(F_⊥ + W⁺x); golden-section search per coordinate, bounded work. Real-time safe.
