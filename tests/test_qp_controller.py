@@ -189,9 +189,22 @@ def test_non_finite_reference_returns_the_safe_command(model, hume_info):
     assert (qp.torque == 0).all()
 
 
-def test_both_solvers_reach_the_same_optimum(model, hume_info, rng):
+def qp_cost(ctl):
+    """½xᵀHx + gᵀx of the last tick's QP at the controller's solution x = (q̈, f), and the worst
+    violation of its constraints (E x + e = 0, C x + c >= 0)."""
+    d = ctl.problem()
+    x = np.concatenate([ctl.accelerations, -ctl.predicted_reaction_forces])
+    violation = max(np.abs(d["E"] @ x + d["e"]).max(), -min(0.0, (d["C"] @ x + d["c"]).min()))
+    return 0.5 * x @ d["H"] @ x + d["g"] @ x, violation
+
+
+def test_both_solvers_reach_the_same_optimum(model, hume_info):
     """ProxSuite (augmented Lagrangian, to its tolerance) and eiquadprog (active set, exact) on the
-    same problems, torque limits and cones active at some of them."""
+    same problems, torque limits and cones active at some of them: the same optimal cost, feasible
+    solutions and the same accelerations. (Not the same torques to a tight tolerance: the
+    internal-force direction's curvature is the friction-use weight, 1e-9, so a solution to
+    ProxSuite's KKT tolerance may differ there by newtons.)"""
+    rng = np.random.default_rng(7)
     o = _core.QpControllerOptions()
     o.torque_limit = np.full(6, 60.0)
     ref = _core.QpController(model, contacts(DUAL, 0.5), dual_tasks(), o)
@@ -212,7 +225,10 @@ def test_both_solvers_reach_the_same_optimum(model, hume_info, rng):
             continue
         assert qp.iterations >= 1
         compared += 1
-        np.testing.assert_allclose(qp.torque, ref.torque, atol=1e-3 * (1 + np.abs(ref.torque).max()))
+        (c_ref, v_ref), (c_qp, v_qp) = qp_cost(ref), qp_cost(qp)
+        assert v_ref < 1e-6 and v_qp < 1e-6
+        assert abs(c_qp - c_ref) <= 1e-6 * (1 + abs(c_ref))
+        np.testing.assert_allclose(qp.accelerations, ref.accelerations, atol=1e-3 * (1 + np.abs(ref.accelerations).max()))
     assert compared >= 5
 
 

@@ -72,7 +72,8 @@ QpController::QpController(const RobotModel& model, std::vector<ContactSpec> con
   x_ = Eigen::VectorXd::Zero(n_);
   qdd_ = Eigen::VectorXd::Zero(nv_);
   h_ = Eigen::VectorXd::Zero(nv_);
-  for (Eigen::VectorXd* v : {&tau_, &tau_good_}) *v = Eigen::VectorXd::Zero(na_);
+  tau_ = Eigen::VectorXd::Zero(na_);
+  safe_ = SafeTorque(na_);
   for (Eigen::VectorXd* v : {&f_, &reaction_, &vtmp_rows_}) *v = Eigen::VectorXd::Zero(3 * k_);
   for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &target_, &internal_force_reference,
                              &internal_force_reference_saved_})
@@ -103,9 +104,7 @@ Status QpController::fail(Status s) noexcept {
   for (auto& t : tasks_) t.restoreIntegral();
   internal_force_reference = internal_force_reference_saved_;
   last_status_ = s;
-  ++bad_ticks_;
-  if (have_good_ && bad_ticks_ <= opt_.hold_ticks) tau_ = tau_good_;
-  else tau_.setZero();
+  safe_.failed(tau_, opt_.hold_ticks);
   return s;
 }
 
@@ -246,9 +245,7 @@ Status QpController::compute(const RobotModel& model) noexcept {
     margin_[c] = spec.friction * fn - ft;
     if (fn < 0.0 || margin_[c] < -1e-9 * (1.0 + std::abs(fn))) violations_ |= 1u << c;
   }
-  tau_good_ = tau_;
-  have_good_ = true;
-  bad_ticks_ = 0;
+  safe_.good(tau_);
   last_status_ = Status::kOk;
   return Status::kOk;
 }

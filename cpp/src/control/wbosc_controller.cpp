@@ -56,7 +56,8 @@ WboscController::WboscController(const RobotModel& model, std::vector<ContactSpe
   Mtmp_ = Eigen::MatrixXd::Zero(n_int_, n_int_);
   xtx_pinv_.resize(n_int_);
   wwt_pinv_.resize(n_int_);
-  for (Eigen::VectorXd* v : {&tau_, &tau_task_, &tau_int_, &tau_good_, &vtmp_na_}) *v = Eigen::VectorXd::Zero(na_);
+  for (Eigen::VectorXd* v : {&tau_, &tau_task_, &tau_int_, &vtmp_na_}) *v = Eigen::VectorXd::Zero(na_);
+  safe_ = SafeTorque(na_);
   for (Eigen::VectorXd* v : {&reaction_, &vtmp_rows_, &f_perp_, &f_candidate_}) *v = Eigen::VectorXd::Zero(3 * k);
   for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &vtmp_int_, &vtmp_int2_, &internal_bias_, &internal_force_reference,
                              &internal_force_reference_saved_})
@@ -77,9 +78,7 @@ Status WboscController::fail(Status s) noexcept {
   for (auto& t : tasks_) t.restoreIntegral();
   internal_force_reference = internal_force_reference_saved_;
   last_status_ = s;
-  ++bad_ticks_;
-  if (have_good_ && bad_ticks_ <= options_.hold_ticks) tau_ = tau_good_;
-  else tau_.setZero();
+  safe_.failed(tau_, options_.hold_ticks);
   return s;
 }
 
@@ -174,9 +173,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
     if (fn < 0.0 || margin_[c] < 0.0) violations_ |= 1u << c;
   }
 
-  tau_good_ = tau_;
-  have_good_ = true;
-  bad_ticks_ = 0;
+  safe_.good(tau_);
   last_status_ = Status::kOk;
   return Status::kOk;
 }

@@ -140,13 +140,12 @@ class QpController : public WholeBodyController {
   int na_ = 0, nv_ = 0, k_ = 0, n_int_ = 0, n_ = 0;
   std::unique_ptr<DenseQp> qp_, qp_eq_;  // the full problem; the equality-only fallback
   Eigen::MatrixXd H_, CE_, CI_, CI_empty_, T_, W_;
-  Eigen::VectorXd g_, ce0_, ci0_, ci0_empty_, x_, qdd_, f_, h_, tau_, tau_good_, reaction_, f_int_predicted_,
+  Eigen::VectorXd g_, ce0_, ci0_, ci0_empty_, x_, qdd_, f_, h_, tau_, reaction_, f_int_predicted_,
       f_int_measured_, margin_, target_, vtmp_rows_, internal_force_reference_saved_;
   QpStatus qp_status_ = QpStatus::kNotRun;
   bool fallback_ = false, used_eq_ = false;
   unsigned violations_ = 0, saturated_ = 0;
-  int bad_ticks_ = 0;
-  bool have_good_ = false;
+  SafeTorque safe_;  // the last good torque, held on failed ticks
   Status last_status_ = Status::kNotUpdated;
 };
 

@@ -147,7 +147,7 @@ class WboscController : public WholeBodyController {
   WboscOptions options_;
   int na_ = 0, nv_ = 0, n_int_ = 0;
   Eigen::MatrixXd P_, X_, XtX_, JintT_, Mtmp_;
-  Eigen::VectorXd tau_, tau_task_, tau_int_, tau_good_, reaction_, f_int_predicted_, f_int_measured_, margin_;
+  Eigen::VectorXd tau_, tau_task_, tau_int_, reaction_, f_int_predicted_, f_int_measured_, margin_;
   Eigen::VectorXd vtmp_na_, vtmp_rows_, vtmp_int_, vtmp_int2_, internal_bias_, f_perp_, f_candidate_;
   Eigen::MatrixXd W_pinvT_;  // Wᵀ (W Wᵀ)⁺: internal forces -> reaction forces
   Eigen::VectorXd internal_force_reference_saved_;  // restored by fail()
@@ -155,8 +155,7 @@ class WboscController : public WholeBodyController {
   std::unique_ptr<ContactForceQp> qp_;  // method 2 (k ≥ 2 contacts)
   bool fallback_ = false;
   unsigned violations_ = 0, saturated_ = 0;
-  int bad_ticks_ = 0;
-  bool have_good_ = false;
+  SafeTorque safe_;  // the last good torque, held on failed ticks
   Status last_status_ = Status::kNotUpdated;
 };
 

@@ -37,6 +37,28 @@ enum class ControllerKind { kWbosc, kQp };
 // "wbosc" or "qp"; another name: std::invalid_argument "<who>: unknown controller '<name>' (known: wbosc, qp)"
 ControllerKind controllerNamed(const std::string& name, const char* who);
 
+// The safe command of a controller whose tick failed: the last good torque for up to hold_ticks
+// consecutive failed ticks, zero after. Sized at construction; real-time safe.
+class SafeTorque {
+ public:
+  explicit SafeTorque(int n = 0) : good_(Eigen::VectorXd::Zero(n)) {}
+  void good(const Eigen::VectorXd& tau) noexcept {
+    good_ = tau;
+    have_good_ = true;
+    bad_ticks_ = 0;
+  }
+  void failed(Eigen::VectorXd& tau, int hold_ticks) noexcept {
+    ++bad_ticks_;
+    if (have_good_ && bad_ticks_ <= hold_ticks) tau = good_;
+    else tau.setZero();
+  }
+
+ private:
+  Eigen::VectorXd good_;
+  bool have_good_ = false;
+  int bad_ticks_ = 0;
+};
+
 class WholeBodyController {
  public:
   virtual ~WholeBodyController() = default;
