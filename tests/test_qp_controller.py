@@ -48,6 +48,15 @@ def set_references(ctl, model, seed):
         t.reset_integral()
 
 
+def paired_state(model, info, rng, controllers):
+    """A random crouched state, and the same references near the tasks' values for each controller."""
+    q, v = crouched_state(model, info, rng)
+    model.update(q, v)
+    seed = int(rng.integers(1 << 30))
+    for c in controllers:
+        set_references(c, model, seed)
+
+
 def qp_options(**kw):
     o = _core.QpControllerOptions()
     # small regularizations: their bias on a task the QP can meet exactly is O(ε)
@@ -79,11 +88,7 @@ def test_same_torque_as_wbosc_where_no_inequality_is_active(model, hume_info, rn
         wb.internal_force_mode = qp.internal_force_mode = "user"
     compared = 0
     for _ in range(60):
-        q, v = crouched_state(model, hume_info, rng)
-        model.update(q, v)
-        seed = int(rng.integers(1 << 30))
-        for c in (wb, qp):
-            set_references(c, model, seed)
+        paired_state(model, hume_info, rng, (wb, qp))
         if len(feet) == 2:
             wb.internal_force_reference = qp.internal_force_reference = rng.uniform(-20, 20, 1)
         assert wb.compute(model) == _core.Status.OK
@@ -215,11 +220,7 @@ def test_both_solvers_reach_the_same_optimum(model, hume_info):
     assert (ref.solver, qp.solver) == ("eiquadprog", "proxsuite")
     compared = 0
     for _ in range(10):
-        q, v = crouched_state(model, hume_info, rng)
-        model.update(q, v)
-        seed = int(rng.integers(1 << 30))
-        for c in (ref, qp):
-            set_references(c, model, seed)
+        paired_state(model, hume_info, rng, (ref, qp))
         assert ref.compute(model) == qp.compute(model) == _core.Status.OK
         if ref.fallback or qp.fallback:
             continue

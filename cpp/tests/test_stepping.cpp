@@ -15,6 +15,7 @@
 #include "wbosc/locomotion/foothold_filter.hpp"
 #include "wbosc/locomotion/phase_space_stepper.hpp"
 #include "wbosc/locomotion/swing_trajectory.hpp"
+#include "wbosc/locomotion/walking_behavior.hpp"
 #include "wbosc/terrain/height_map.hpp"
 
 using namespace wbosc;
@@ -491,6 +492,26 @@ void dcmRules(long& allocations) {
 
 }  // namespace
 
+// The contact transitions' rule, on hand-built phases and forces: the weight ramps linearly from 1
+// to 0 over the lift transition and from 0 to 1 over the landing, is 0 elsewhere and clamps past
+// the phase's end; the force-bound switching bounds the foot by that weight of its load.
+void transitionRule() {
+  const double T = 0.024;
+  CHECK(transitionWeight(WalkPhase::kLiftTransition, 0.0, T) == 1.0);
+  CHECK(std::abs(transitionWeight(WalkPhase::kLiftTransition, 0.25 * T, T) - 0.75) < 1e-15);
+  CHECK(transitionWeight(WalkPhase::kLiftTransition, 2.0 * T, T) == 0.0);
+  CHECK(transitionWeight(WalkPhase::kLandTransition, 0.0, T) == 0.0);
+  CHECK(std::abs(transitionWeight(WalkPhase::kLandTransition, 0.25 * T, T) - 0.25) < 1e-15);
+  CHECK(transitionWeight(WalkPhase::kLandTransition, 2.0 * T, T) == 1.0);
+  for (WalkPhase p : {WalkPhase::kStartup, WalkPhase::kDual, WalkPhase::kLifting, WalkPhase::kLanding})
+    CHECK(transitionWeight(p, 0.5 * T, T) == 0.0);
+  // F_r = (3, -2, -120) N: the foot pushes 120 N into the ground
+  const Eigen::Vector3d pushing(3.0, -2.0, -120.0), pulling(0.0, 0.0, 15.0);
+  CHECK(std::abs(transitionNormalForceBound(0.5, pushing) - 60.0) < 1e-12);
+  CHECK(transitionNormalForceBound(1.0, pushing) == 120.0 && transitionNormalForceBound(0.0, pushing) == 0.0);
+  CHECK(transitionNormalForceBound(0.7, pulling) == 0.0);
+}
+
 int main() {
   {  // the counter must see allocations, or the zero below would prove nothing
     alloc_counter::Scope scope;
@@ -505,6 +526,7 @@ int main() {
   footholds(allocations);
   stepperRules(allocations);
   dcmRules(allocations);
+  transitionRule();
   std::printf("allocations in the stepping decisions, swing and foothold computations: %ld\n", allocations);
   CHECK(allocations == 0);
   TEST_MAIN_END();

@@ -68,20 +68,19 @@ QpController::QpController(const RobotModel& model, std::vector<ContactSpec> con
   CI_empty_ = Eigen::MatrixXd::Zero(0, n_);
   ci0_empty_ = Eigen::VectorXd::Zero(0);
   T_ = Eigen::MatrixXd::Zero(na_, n_);
-  W_ = Eigen::MatrixXd::Zero(n_int_, 3 * k_);
   x_ = Eigen::VectorXd::Zero(n_);
   qdd_ = Eigen::VectorXd::Zero(nv_);
   h_ = Eigen::VectorXd::Zero(nv_);
   tau_ = Eigen::VectorXd::Zero(na_);
   safe_ = SafeTorque(na_);
   for (Eigen::VectorXd* v : {&f_, &reaction_, &vtmp_rows_}) *v = Eigen::VectorXd::Zero(3 * k_);
-  for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &target_, &internal_force_reference,
+  for (Eigen::VectorXd* v : {&f_int_predicted_, &f_int_measured_, &internal_force_reference,
                              &internal_force_reference_saved_})
     *v = Eigen::VectorXd::Zero(n_int_);
   margin_ = Eigen::VectorXd::Zero(k_);
   bound_.assign(static_cast<std::size_t>(k_), std::numeric_limits<double>::infinity());
   measured_joint_torque = Eigen::VectorXd::Zero(na_);
-  target_.resize(std::max(n_int_, max_dim));  // also the tasks' J̇q̇ − u
+  target_ = Eigen::VectorXd::Zero(std::max(n_int_, max_dim));
   if (n_int_ == 0) internal_force_mode = InternalForceMode::kOff;
 }
 
@@ -154,19 +153,19 @@ Status QpController::compute(const RobotModel& model) noexcept {
     H_.block<3, 3>(nv_ + 3 * c, nv_ + 3 * c) = (opt_.friction_weight / (spec.friction * spec.friction)) * P;
     H_.block<3, 3>(nv_ + 3 * c, nv_ + 3 * c).diagonal().array() += opt_.force_regularization;
   }
+  const Eigen::MatrixXd& W = contacts_.internalForces();  // W_int of this tick's contact update
   if (n_int_ > 0) {
-    W_ = contacts_.internalForces();
     // measured internal forces from the spring torques (eq. 6)
     contacts_.reactionForces(model, measured_joint_torque, vtmp_rows_);
-    f_int_measured_.noalias() = W_ * vtmp_rows_;
+    f_int_measured_.noalias() = W * vtmp_rows_;
     if (internal_force_mode == InternalForceMode::kUserReference) {
       // ½ w_int ‖W F_r − F_target‖², F_r = −f
       target_.head(n_int_) = internal_force_reference;
       if (internal_force_feedback)
         target_.head(n_int_) += internal_force_gain * (internal_force_reference - f_int_measured_);
       const double wi = opt_.internal_force_weight;
-      H_.bottomRightCorner(r, r).noalias() += wi * (W_.transpose() * W_);
-      g_.tail(r).noalias() += wi * (W_.transpose() * target_.head(n_int_));
+      H_.bottomRightCorner(r, r).noalias() += wi * (W.transpose() * W);
+      g_.tail(r).noalias() += wi * (W.transpose() * target_.head(n_int_));
     }
   }
 
@@ -233,7 +232,7 @@ Status QpController::compute(const RobotModel& model) noexcept {
   }
   reaction_ = -f_;
   if (n_int_ > 0) {
-    f_int_predicted_.noalias() = W_ * reaction_;
+    f_int_predicted_.noalias() = W * reaction_;
     if (writes_reference) internal_force_reference = f_int_predicted_;
   }
   violations_ = 0;

@@ -68,6 +68,16 @@ std::unique_ptr<StepStrategy> makeStepStrategy(const WalkingOptions& o, const Te
   throw std::invalid_argument("WalkingBehavior: unknown step_strategy '" + o.step_strategy + "' (known: phase_space, dcm)");
 }
 
+double transitionWeight(WalkPhase phase, double t, double transition) noexcept {
+  if (phase == WalkPhase::kLiftTransition) return std::clamp(1.0 - t / transition, 0.0, 1.0);
+  if (phase == WalkPhase::kLandTransition) return std::clamp(t / transition, 0.0, 1.0);
+  return 0.0;
+}
+
+double transitionNormalForceBound(double w, const Eigen::Vector3d& transition_force) noexcept {
+  return w * std::max(0.0, -transition_force[2]);
+}
+
 const char* WalkingBehavior::telemetryName(int i) { return kNames[i]; }
 
 WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFactory& factory) : opt_(std::move(options)) {
@@ -374,10 +384,7 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   const Eigen::Vector3d com = model_->comPosition();
   const double z_des = terrain_->comSurface().height(com[0], com[1]);
   WholeBodyController* c = dual_.get();
-  // the transitions' weight of the foot that lifts (1 -> 0) or lands (0 -> 1)
-  double w = 0.0;
-  if (phase_ == WalkPhase::kLiftTransition) w = std::clamp(1.0 - t / opt_.timing.transition, 0.0, 1.0);
-  if (phase_ == WalkPhase::kLandTransition) w = std::clamp(t / opt_.timing.transition, 0.0, 1.0);
+  const double w = transitionWeight(phase_, t, opt_.timing.transition);
   const bool transition = phase_ == WalkPhase::kLiftTransition || phase_ == WalkPhase::kLandTransition;
   // a controller that switches contacts by force bounds keeps both feet through the transitions,
   // the lifting or landing foot's normal force bounded by w times its dual-support load (WBLC's
@@ -386,11 +393,11 @@ void WalkingBehavior::tick(double time, const SensorReadings& in, RobotCommand& 
   if (phase_ == WalkPhase::kStartup || phase_ == WalkPhase::kDual || bounded) {
     dual_->task(0).desired_position[0] = z_des;
     dual_->task(1).desired_rotation = Eigen::AngleAxisd(yaw_ref_, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    // the foot's load in dual support (eq. 2's f_dual->single, stored at the transition's start)
-    const double load = std::max(0.0, -transition_force_[2]);
+    // transition_force_: the foot's f_dual->single, stored at the transition's start
+    const double bound = transitionNormalForceBound(w, transition_force_);
     const double inf = std::numeric_limits<double>::infinity();
-    dual_->setNormalForceBound(0, bounded && swing_left_ ? w * load : inf);
-    dual_->setNormalForceBound(1, bounded && !swing_left_ ? w * load : inf);
+    dual_->setNormalForceBound(0, bounded && swing_left_ ? bound : inf);
+    dual_->setNormalForceBound(1, bounded && !swing_left_ ? bound : inf);
   } else {
     c = swing_left_ ? single_right_.get() : single_left_.get();
     c->task(0).desired_position[0] = z_des;

@@ -68,11 +68,11 @@ struct QpControllerOptions {
   int max_iterations = 200;              // solver iterations per tick
   double solver_tolerance = 1e-6;        // proxsuite's eps_abs (eiquadprog is exact to rounding)
   int friction_facets = 4;               // m ≥ 3: facets of each friction pyramid
-  double min_normal_force = 1.0;         // f_min (N) of a contact at scale 1
+  double min_normal_force = 1.0;         // f_min (N) of a contact not bounded below f_max
   double max_normal_force = 1000.0;      // f_max (N)
   double level_weight_ratio = 1e-3;      // w_p = ratio^p for priority p (0 is the highest, w_0 = 1)
   // The cost's weights, relative to the tasks' (m/s²)² at w_0 = 1. The regularizations bias a task
-  // the QP can meet exactly by O(ε): about 1e-4 of its command at these values.
+  // the QP can meet exactly by O(ε) (docs/equations.md).
   double acceleration_regularization = 1e-6;  // ε_q (per kg m²/s⁴ of ½q̈ᵀAq̈ + hᵀq̈)
   double friction_weight = 1e-9;         // w_μ (per N² of tangential force, divided by μ²)
   double internal_force_weight = 1e-3;   // w_int (per N² of internal-force error)
@@ -139,9 +139,10 @@ class QpController : public WholeBodyController {
   std::vector<double> bound_;    // per contact: the normal force's upper bound (N)
   int na_ = 0, nv_ = 0, k_ = 0, n_int_ = 0, n_ = 0;
   std::unique_ptr<DenseQp> qp_, qp_eq_;  // the full problem; the equality-only fallback
-  Eigen::MatrixXd H_, CE_, CI_, CI_empty_, T_, W_;
+  Eigen::MatrixXd H_, CE_, CI_, CI_empty_, T_;
+  Eigen::VectorXd target_;  // the tasks' J̇q̇ − u, then the internal forces' target (the larger size)
   Eigen::VectorXd g_, ce0_, ci0_, ci0_empty_, x_, qdd_, f_, h_, tau_, reaction_, f_int_predicted_,
-      f_int_measured_, margin_, target_, vtmp_rows_, internal_force_reference_saved_;
+      f_int_measured_, margin_, vtmp_rows_, internal_force_reference_saved_;
   QpStatus qp_status_ = QpStatus::kNotRun;
   bool fallback_ = false, used_eq_ = false;
   unsigned violations_ = 0, saturated_ = 0;

@@ -38,6 +38,15 @@ using StepStrategyFactory = std::function<std::unique_ptr<StepStrategy>(const Wa
 // The built-in strategies by name ("phase_space"); throws std::invalid_argument naming an unknown one.
 std::unique_ptr<StepStrategy> makeStepStrategy(const WalkingOptions& options, const Terrain& terrain);
 
+// The contact transitions' weight w of the foot that lifts (1 -> 0, linear over the lift
+// transition) or lands (0 -> 1 over the landing transition), t s into a phase of `transition` s;
+// 0 in every other phase. WBOSC's transition-force ramp is f_trans = w f_dual->single (eq. 1).
+double transitionWeight(WalkPhase phase, double t, double transition) noexcept;
+// Contact switching by force bounds: that foot's normal-force bound (N), w times its dual-support
+// load, the normal part of eq. 2's f_dual->single (F_r, the force on the ground, world z up; a
+// pull counts as no load).
+double transitionNormalForceBound(double w, const Eigen::Vector3d& transition_force) noexcept;
+
 namespace walk_telemetry {
 enum Channel : int {
   kPhase = 0, kSwingLeft = 1, kSteps = 2, kEstCom = 3, kEstComVelocity = 6, kPlanFoot = 9, kPlanSwitchX = 11,
