@@ -236,3 +236,12 @@ def test_cli_impossible_abort_landing_exits_2(tmp_path):
     assert r.returncode == 2 and "abort_landing in (0, 1] s" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize("value", ["0.3", "-0.14", "nan"])
+def test_cli_start_shift_outside_the_feet_exits_2(tmp_path, value):
+    out = tmp_path / "run"
+    r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out), "--param", f"start_shift={value}")
+    assert r.returncode == 2 and "start_shift" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()

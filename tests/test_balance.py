@@ -139,3 +139,15 @@ def test_measured_step_to_step_map_is_stable_and_no_slower_than_predicted():
     predicted = np.abs(planning.eigenvalues(0.91, period, cfg["t_prime"][0], cfg["kappa"][0], cfg["dual_time"])).max()
     assert measured < 1.0
     assert measured <= predicted
+
+
+def test_friction_of_0_2_is_held_from_the_gaits_own_start():
+    """The whole ground at μ = 0.2. A point foot's tangential force is the pendulum's, f_t/f_n ≈
+    the CoM's horizontal offset over its height: released at rest 0.09 m inside the stance foot
+    (the default start), the first steps swing out to about 0.24 of the height and slide; released
+    where the steady gait lifts a foot (0.05 m inside it, start_shift 0.09 m) they stay inside the
+    cone (docs/experiments.md, friction-0.2)."""
+    log, timing, fell, steps = balance.simulate("realistic", seed=0, duration=6.0, world={"physics": {"friction": 0.2}},
+                                                params={"start_shift": 0.09})
+    assert not fell and steps >= 14
+    assert np.abs(log["com_position"][:, 1]).max() < 0.1  # m: the sway stays between the start feet (±0.14 m)

@@ -70,7 +70,8 @@ def test_random_world_overrides_exit_0_or_2(tmp_path_factory, overrides):
     check_outcome(code, err, out, parent)
 
 
-PARAM_KEYS = ["kappa", "t_prime", "dual_time", "replan_velocity_error", "settle_time", "lift_height", "torque_limit", "nonsense"]
+PARAM_KEYS = ["kappa", "t_prime", "dual_time", "replan_velocity_error", "settle_time", "lift_height", "torque_limit",
+              "start_shift", "nonsense"]
 
 
 @BUDGET

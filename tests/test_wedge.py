@@ -61,3 +61,20 @@ def test_impedance_with_pushes_does_not_fall_or_slip():
     dx = log["com_position"][:, 0] - log["robot_des_com_x"]
     assert dx[(t > 2.0) & (t < 2.6)].min() < -0.01
     assert np.abs(dx[t > 3.7]).max() < 0.01
+
+
+@pytest.mark.parametrize("method", ["statics", "qp"])
+def test_method_computed_at_release_holds_the_45_degree_wedge_with_feedback(method):
+    """Methods 1 and 2 recomputed every tick, with K_F = 2, feed back into themselves through the
+    task torques on the 45° wedge (docs/experiments.md); computed once at the release and then
+    commanded, the robot stands on the reference it computed, which stays constant."""
+    log, timing, fell, _ = wedge.simulate("hold", seed=0, duration=3.0, overrides={
+        "internal_force_method": method, "internal_force_at_release": True})
+    m = wedge.wedge_metrics(log, timing, fell, stand.stand_config()["support_time"])
+    assert not m["fell"] and m["foot_slip_max_m"] <= 0.005
+    rel = log["robot_released"] > 0.5
+    ref = log["robot_internal_force_ref"][rel][1:]
+    assert np.ptp(ref) == 0.0 and 100.0 < ref[0] < 400.0  # N: one value, about the weight along the normals
+    if method == "statics":
+        assert ref[0] == m["internal_force_statics_method1_n"]
+    assert m["internal_force_true_error_ratio_rms"] < 0.05  # the true force tracks it

@@ -341,7 +341,7 @@ void bindSim(nb::module_& mod) {
   so.def(nb::init<>());
 #define F(name) so.def_rw(#name, &StandOptions::name);
   F(urdf) F(armature) F(left_foot) F(right_foot) F(led_pattern) F(kp) F(ki) F(kd) F(com_height)
-  F(internal_force) F(internal_force_gain) F(internal_force_feedback) F(internal_force_method) F(torque_limit)
+  F(internal_force) F(internal_force_gain) F(internal_force_feedback) F(internal_force_method) F(internal_force_at_release) F(torque_limit)
   F(release_time) F(dt) F(estimator_lambda) F(use_truth_state) F(ellipse_ax) F(ellipse_az) F(ellipse_period)
   F(ellipse_start) F(left_normal) F(right_normal) F(friction) F(faults) F(controller) F(qp)
 #undef F

@@ -201,7 +201,7 @@ def defaults(info) -> dict:
     """A stepping run's parameters before the run's own (the robot's lift height and torque limits)."""
     b = experiment_config(info, "balance")
     return {"state": None, "goal": (0.0, 0.0), "lift_height": b["lift_height"], "goal_speed": 0.0,
-            "torque_limit": b["torque_limit"], "goal_x_end": 0.0}
+            "torque_limit": b["torque_limit"], "goal_x_end": 0.0, "start_shift": b["start_shift"]}
 
 
 def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, params=None, quiet=True,
@@ -221,7 +221,7 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
         cfg = config_mod.merge(cfg, {"terrain": p["world_terrain"]})
     if world:
         cfg = config_mod.merge(cfg, world)
-    q0 = start_pose(info)
+    q0 = start_pose(info, shift=p["start_shift"])
     pushes = world_mod.validate_pushes(pushes)
     ideal_torque = p.get("ideal_torque", preset == "ideal")
     sim = world_mod.make_simulation(cfg, info, q0, seed=seed, pushes=pushes, support_time=SUPPORT_TIME,
@@ -235,7 +235,7 @@ def simulate(preset="realistic", seed=0, duration=10.0, pushes=(), world=None, p
     from ..sim import terrain as terrain_mod
 
     world_mod.warn_unperceived(cfg["terrain"], terrain_mod.reach_box(
-        (0.0, experiment_config(info, "balance")["start_shift"]), p["goal"],
+        (0.0, p["start_shift"]), p["goal"],
         p["goal_x_end"] if p["goal_speed"] > 0 else None), seed)
     if tick_timer is None:
         sim.set_walking_robot(walker)
@@ -354,7 +354,7 @@ def parameters(mode: str = "balance", robot=None) -> dict:
     pl = hc["planner"]
     d = defaults(info)
     p = {"kappa": list(pl["kappa"]), "t_prime": list(pl["t_prime"]),
-         "lift_height": d["lift_height"], "torque_limit": list(d["torque_limit"])}
+         "lift_height": d["lift_height"], "torque_limit": list(d["torque_limit"]), "start_shift": d["start_shift"]}
     o = configured_options(hc)
     p.update({name: stepping_value(name, o) for name in STEPPING_PARAMS})
     if mode == "terrain":
@@ -513,8 +513,16 @@ def time_outside_map(log, terrain: dict) -> float:
 
 
 def _check(cfg, mode: str) -> None:
-    """The stepping experiments start with both feet on level ground at z = 0."""
+    """The stepping experiments start with both feet on level ground at z = 0, the torso between
+    the feet (start_shift)."""
     from ..sim import terrain as terrain_mod
+
+    shift = (cfg.params or {}).get("start_shift")
+    if shift is not None:
+        foot_y = experiment_config(robots.load(cfg.robot), "balance")["foot_y"]
+        if not (math.isfinite(shift) and abs(shift) < foot_y):
+            raise InputError(f"start_shift must be a finite lateral shift of the torso (m) within the start feet "
+                             f"(|start_shift| < {foot_y:g}), got {shift}")
 
     if cfg.world.get("terrain"):
         terrain_mod.check_level_start(_EXPERIMENTS[mode].effective_terrain(cfg), start_feet(robots.load(cfg.robot)),

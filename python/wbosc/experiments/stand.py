@@ -66,6 +66,7 @@ def make_robot(info, params, release_time, limit_scale: float = 1.0):
     opt.left_normal, opt.right_normal = (np.asarray(n, dtype=float) for n in params["normals"])
     opt.friction = params["friction"]
     opt.internal_force_method = params["internal_force_method"]
+    opt.internal_force_at_release = bool(params.get("internal_force_at_release", opt.internal_force_at_release))
     opt.controller = params.get("controller", opt.controller)
     opt.qp.solver = params.get("qp_solver", opt.qp.solver)
     for key, value in info.description.get("qp", {}).items():  # the robot's QpControllerOptions
@@ -228,8 +229,11 @@ def parameters(robot=None) -> dict:
     """The parameters a run may override (--param KEY=VALUE): [stand] of config/experiments.toml
     and of the robot description's [experiments]."""
     p = {k: v for k, v in stand_config(robot).items() if k not in ("duration", "support_time")}
-    # the whole-body controller ("wbosc" | "qp") and the QP's solver, their defaults the C++ ones
-    p.update(controller=_core.StandOptions().controller, qp_solver=_core.QpControllerOptions().solver)
+    # the whole-body controller ("wbosc" | "qp"), the QP's solver and when methods 1 and 2 compute
+    # F_int,ref (every tick, or once at the release), their defaults the C++ ones
+    so = _core.StandOptions()
+    p.update(controller=so.controller, qp_solver=_core.QpControllerOptions().solver,
+             internal_force_at_release=so.internal_force_at_release)
     return p
 
 

@@ -86,6 +86,7 @@ def params_for(variant: str, info) -> tuple[dict, list]:
         "friction": 0.8,
         "internal_force": wedge_config(info)["internal_force"],
         "internal_force_method": stand.stand_config(info)["internal_force_method"],
+        "internal_force_at_release": _core.StandOptions().internal_force_at_release,
         "internal_force_feedback": v["feedback"],
         "internal_force_gain": FEEDBACK_GAIN if v["feedback"] else 0.0,
         "kp": v.get("kp", stand.stand_config(info)["kp"]),
@@ -158,8 +159,9 @@ def parameters(variant: str | None = None, robot=None) -> dict:
     """What a run may override (--param KEY=VALUE): the internal force, its method (reference, statics, qp)
     and its feedback, the task gains."""
     p, _ = params_for(variant or "hold", robots.load(robot))
-    return {k: p[k] for k in ("internal_force", "internal_force_method", "internal_force_feedback", "internal_force_gain",
-                              "friction", "kp", "kd", "controller", "qp_solver")}
+    return {k: p[k] for k in ("internal_force", "internal_force_method", "internal_force_at_release",
+                              "internal_force_feedback", "internal_force_gain", "friction", "kp", "kd", "controller",
+                              "qp_solver")}
 
 
 def _simulate(cfg: RunConfig, quiet: bool = True) -> Outcome:

@@ -42,6 +42,11 @@ struct StandOptions {
   // where F_int,ref comes from: "reference" (internal_force above), "statics" (method 1),
   // "qp" (method 2, the contact-force QP; method 1 where it fails); unknown: invalid_argument
   std::string internal_force_method = "reference";
+  // statics or qp: false recomputes F_int,ref every tick from that tick's task torques; true
+  // computes it once, on the first tick after the release, and then commands that value as the
+  // reference (the paper's use of method 1: a statics value, then tracked). Where that tick's
+  // solve fails, the reference stays recomputed every tick.
+  bool internal_force_at_release = false;
   // the whole-body controller: "wbosc" (WboscController) or "qp" (QpController, its options in
   // qp; dt and torque_limit are these); unknown: invalid_argument
   std::string controller = "wbosc";
