@@ -75,6 +75,7 @@ BAD = {
     "urdf missing": ('urdf = "wbosc:models/hume/hume.urdf"=>urdf = "nowhere.urdf"', "does not exist"),
     "unknown package": ('urdf = "wbosc:models/hume/hume.urdf"=>urdf = "nopkg:robots/x.urdf"', "unknown package 'nopkg'"),
     "unknown controller key": ("[timing]\n=>[timing]\nlifting_typo = 0.1\n", "[timing]: unknown key 'lifting_typo'"),
+    "unknown qp key": ("[qp]\nmin_normal_forc = 2.0", "[qp]: unknown key 'min_normal_forc'"),
     "one foot twice": ('right = "rfoot"=>right = "lfoot"', "[feet] left and right must be two frames"),
     "actuators not a table": ('name = "hume"=>name = "hume"\nactuators = 3\n||\n[actuators]\ntype = "sea"=>',
                               "[actuators] must be a table"),
@@ -107,6 +108,23 @@ def test_bad_description_cli_exit_2(tmp_path):
     assert not out.exists()  # nothing half-written
     r = wbosc_cli("run", "balance", "--robot", "nosuchrobot", "--out", str(out))
     assert r.returncode == 2 and "nosuchrobot" in r.stderr and "hume" in r.stderr
+
+
+def test_a_qp_table_reaches_both_behaviours(tmp_path):
+    """A description's [qp] table (QpControllerOptions) loads and sets the stepping and the stand
+    behaviours' QP options; a key it does not set keeps the C++ default."""
+    from wbosc import _core
+    from wbosc.experiments import balance, stand
+
+    info = robots.load(str(_description(tmp_path, "[qp]\nmin_normal_force = 2.5\nfriction_weight = 3e-7")))
+    walking = balance.configured_options(info.description).qp
+    assert (walking.min_normal_force, walking.friction_weight) == (2.5, 3e-7)
+    assert walking.max_normal_force == _core.QpControllerOptions().max_normal_force
+    params = dict(stand.defaults(info), controller="qp")
+    stand.make_robot(info, params, release_time=0.3)  # the stand's QP options from the same table
+    bad = robots.load(str(_description(tmp_path, "[qp]\nmax_normal_forc = 2.5")))
+    with pytest.raises(InputError, match="\\[qp\\]: unknown key 'max_normal_forc'"):
+        stand.make_robot(bad, dict(stand.defaults(bad), controller="qp"), release_time=0.3)
 
 
 def test_a_description_elsewhere_loads(tmp_path):

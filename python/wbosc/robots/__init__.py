@@ -26,7 +26,8 @@ DEFAULT = "hume"
 # the tables a description may have (anything else is refused by name); the controller's tables
 # mirror the C++ option groups (experiments/balance.py, ROBOT_TABLES)
 TOP_KEYS = {"name", "summary", "source", "model", "feet", "actuators", "world", "experiments", "gains", "estimator",
-            "timing", "planner", "replanning", "foot_choice", "dcm", "swing", "terrain_perception", "fault_monitor"}
+            "timing", "planner", "replanning", "foot_choice", "dcm", "swing", "terrain_perception", "fault_monitor",
+            "qp"}
 MODEL_KEYS = {"urdf", "mjcf", "joints", "base_frame", "imu_frame", "imu_position", "leds", "led_positions",
               "armature", "effort_limit", "crouched_pose"}
 FEET_KEYS = {"left", "right", "radius"}
