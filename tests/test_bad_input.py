@@ -245,3 +245,12 @@ def test_cli_start_shift_outside_the_feet_exits_2(tmp_path, value):
     assert r.returncode == 2 and "start_shift" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize("param", ["swing_min_landing_duration=0", "swing_lateral_reach=-0.1"])
+def test_cli_impossible_swing_option_exits_2(tmp_path, param):
+    out = tmp_path / "run"
+    r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out), "--param", param)
+    assert r.returncode == 2 and "min_landing_duration must be in (0, 1) s" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()

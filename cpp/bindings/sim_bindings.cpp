@@ -469,7 +469,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<wbosc::SwingOptions> sw(mod, "SwingOptions");
   sw.def(nb::init<>());
 #define F(name) sw.def_rw(#name, &wbosc::SwingOptions::name);
-  F(lift_height) F(clearance) F(reach) F(touchdown_speed) F(quintic) F(path_clearance)
+  F(lift_height) F(clearance) F(reach) F(lateral_reach) F(min_landing_duration) F(touchdown_speed) F(quintic) F(path_clearance)
 #undef F
   nb::class_<wbosc::StepPlanningOptions> sp(mod, "StepPlanningOptions");
   sp.def(nb::init<>());

@@ -95,6 +95,16 @@ void swingTrajectory(long& allocations) {
     const SwingPoint mid = s.landing(0.05);
     s.land(mid, 0.05, 0.15, target + Eigen::Vector3d(0.05, 0.0, 0.0));
     CHECK((s.landing(0.05).position - mid.position).norm() < 1e-12);
+    // a segment planned to end sooner than min_landing after it starts lasts min_landing (0.05 s
+    // by default): a re-target 10 ms before the end reaches its target 50 ms after the re-target
+    s.land(mid, 0.14, 0.15, target);
+    CHECK((s.landing(0.15).position - target).norm() > 1e-4);
+    CHECK((s.landing(0.19).position - target).norm() < 1e-12);
+    SwingTrajectory::Shape short_floor = shape;
+    short_floor.min_landing = 0.01;
+    SwingTrajectory f(short_floor);
+    f.land(mid, 0.14, 0.15, target);
+    CHECK((f.landing(0.15).position - target).norm() < 1e-12);
   }
   allocations += scope.allocations();
 }

@@ -93,7 +93,7 @@ double SwingTrajectory::landingAxis(int k, double T, double ts, double fraction,
 
 SwingPoint SwingTrajectory::landing(double t) const noexcept {
   SwingPoint p;
-  const double T = std::max(landing_end_ - segment_start_, 0.05), ts = t - segment_start_;
+  const double T = std::max(landing_end_ - segment_start_, shape_.min_landing), ts = t - segment_start_;
   for (int k = 0; k < 3; ++k) {
     double v, a;
     p.position[k] = landingAxis(k, T, ts, xy_fraction_, v, a);
@@ -107,7 +107,7 @@ double SwingTrajectory::clearingFraction(const Terrain& terrain, double d, doubl
   if (d < 0.0) return 1.0;
   constexpr std::array<double, 4> kFractions{1.0, 0.85, 0.7, 0.55};
   constexpr int kSamples = 16;
-  const double T = std::max(landing_end_ - segment_start_, 0.05), b = r + d;
+  const double T = std::max(landing_end_ - segment_start_, shape_.min_landing), b = r + d;
   const double z_land = terrain.ground(target_[0], target_[1]);
   double best = -std::numeric_limits<double>::infinity(), best_fraction = 1.0;
   for (const double f : kFractions) {

@@ -103,6 +103,11 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFacto
   if (!std::isfinite(opt_.foot_choice.abort_margin) || !(opt_.foot_choice.abort_landing > 0.0 && opt_.foot_choice.abort_landing <= 1.0))
     throw std::invalid_argument("WalkingBehavior: abort_margin must be a finite number of metres and abort_landing in (0, 1] s, got " +
                                 std::to_string(opt_.foot_choice.abort_margin) + " and " + std::to_string(opt_.foot_choice.abort_landing));
+  if (!(opt_.swing.min_landing_duration > 0.0 && opt_.swing.min_landing_duration < 1.0) ||
+      !(opt_.swing.lateral_reach >= 0.0 && std::isfinite(opt_.swing.lateral_reach)))
+    throw std::invalid_argument("WalkingBehavior: swing min_landing_duration must be in (0, 1) s and lateral_reach a "
+                                "finite non-negative number of metres, got " + std::to_string(opt_.swing.min_landing_duration) +
+                                " and " + std::to_string(opt_.swing.lateral_reach));
   WboscOptions wo;
   wo.dt = opt_.dt;
   wo.torque_limit = opt_.torque_limit_stance;
@@ -139,6 +144,7 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFacto
   shape.touchdown_speed = opt_.swing.touchdown_speed;
   shape.lifting = opt_.timing.lifting;
   shape.landing = opt_.timing.landing;
+  shape.min_landing = opt_.swing.min_landing_duration;
   swing_ = SwingTrajectory(shape);
   tau_ = Eigen::VectorXd::Zero(model_->numActuated());
   swing_left_ = opt_.first_swing_left;
@@ -183,9 +189,9 @@ void WalkingBehavior::enter(WalkPhase phase, double time) noexcept {
       transition_force_ = dual_->transitionForce(swing_left_ ? 0 : 1);
       const Eigen::Vector3d start = model_->framePosition(swingFootFrame());
       // clear the terrain within a step's reach: the highest ground within ±reach along x and
-      // ±0.05 m along y of the lift-off point, above the lift-off ground (from the height map)
-      const double r = opt_.swing.reach, x = start[0], y = start[1];
-      const double clearance = std::max(0.0, terrain_->maxGround(x - r, x + r, y - 0.05, y + 0.05) - terrain_->ground(x, y));
+      // ±lateral_reach along y of the lift-off point, above the lift-off ground (from the height map)
+      const double r = opt_.swing.reach, ry = opt_.swing.lateral_reach, x = start[0], y = start[1];
+      const double clearance = std::max(0.0, terrain_->maxGround(x - r, x + r, y - ry, y + ry) - terrain_->ground(x, y));
       swing_.lift(start, std::max(opt_.swing.lift_height, clearance + opt_.swing.clearance));
       swing_.setLiftShift(SwingTrajectory::riserShift(*terrain_, start, opt_.swing.path_clearance, opt_.foot_radius));
       WholeBodyController& c = swing_left_ ? *single_right_ : *single_left_;

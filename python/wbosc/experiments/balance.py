@@ -102,6 +102,7 @@ STEPPING_PARAMS = {
                                         "timing_weight", "min_landing", "max_landing")},
     "settle_time": ("estimator", "settle_time"),
     "swing_clearance": ("swing", "clearance"), "swing_reach": ("swing", "reach"), "swing_quintic": ("swing", "quintic"),
+    "swing_lateral_reach": ("swing", "lateral_reach"), "swing_min_landing_duration": ("swing", "min_landing_duration"),
     "path_clearance": ("swing", "path_clearance"),
     **{n: ("terrain_options", n) for n in ("com_spacing", "edge_height", "edge_keepout", "drop_keepout")},
 }

@@ -38,6 +38,7 @@ class SwingTrajectory {
     double touchdown_speed = 0.3;  // m/s downward at the end of the landing, and after it
     double lifting = 0.145;        // s: the lifting phase (the rise)
     double landing = 0.15;         // s: the nominal landing phase (the lead spans lifting + landing)
+    double min_landing = 0.05;     // s: a landing segment's shortest duration (SwingOptions::min_landing_duration)
   };
 
   SwingTrajectory() = default;

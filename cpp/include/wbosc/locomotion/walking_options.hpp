@@ -115,9 +115,13 @@ struct DcmOptions {
 struct SwingOptions {
   double lift_height = 0.06;          // m: apex above the lift-off ground, at least
   double clearance = 0.02;            // m: and at least this above the highest ground within reach
-  // m: "within reach": ±reach along x, ±0.05 m along y of lift-off (about the swing's own travel:
-  // a larger reach lifts the foot for ground a step or two ahead)
+  // m: "within reach": ±reach along x, ±lateral_reach along y of lift-off (about the swing's own
+  // travel: a larger reach lifts the foot for ground a step or two ahead)
   double reach = 0.2;
+  double lateral_reach = 0.05;
+  // s: a landing segment (the landing, or a re-target's new segment) lasts at least this long,
+  // even where the planned touchdown is sooner (the foot then touches down late); > 0
+  double min_landing_duration = 0.05;
   double touchdown_speed = 0.3;       // m/s downward at the end of the landing, and after it
   // quintic references (zero acceleration at both ends of the rise and of the landing) instead
   // of the cubic rise and cubic landing (acceleration steps at the phase switches)
