@@ -254,3 +254,11 @@ def test_cli_impossible_swing_option_exits_2(tmp_path, param):
     assert r.returncode == 2 and "min_landing_duration must be in (0, 1) s" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_cli_non_positive_pendulum_height_exits_2(tmp_path):
+    out = tmp_path / "run"
+    r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out), "--param", "min_pendulum_height=0")
+    assert r.returncode == 2 and "min_pendulum_height must be a positive number of metres" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()

@@ -458,7 +458,7 @@ void bindSim(nb::module_& mod) {
   nb::class_<wbosc::FootChoiceOptions> fc(mod, "FootChoiceOptions");
   fc.def(nb::init<>());
 #define F(name) fc.def_rw(#name, &wbosc::FootChoiceOptions::name);
-  F(restep_margin) F(restep_consistency) F(abort_margin) F(abort_landing)
+  F(restep_margin) F(restep_consistency) F(abort_margin) F(abort_landing) F(min_pendulum_height)
 #undef F
   nb::class_<wbosc::DcmOptions> dc(mod, "DcmOptions");
   dc.def(nb::init<>());

@@ -502,6 +502,21 @@ void dcmRules(long& allocations) {
 
 }  // namespace
 
+// The pendulum of the capture rules and the DCM law: ω = √(g/h), h the CoM above the ground under
+// the foot sphere, at least the robot's min_pendulum_height; the capture point's outward offset.
+void pendulumRule() {
+  StepContext c;
+  c.com = Eigen::Vector3d(0.0, 0.02, 0.21);
+  c.com_velocity = Eigen::Vector3d(0.0, 0.1, 0.0);
+  const Eigen::Vector3d foot(0.0, -0.05, 0.01);  // a 1 cm sphere on the ground: h = 0.21 m
+  CHECK_NEAR(pendulumOmega(c, foot, 0.01, 9.81, 0.1), std::sqrt(9.81 / 0.21), 1e-14);
+  CHECK_NEAR(pendulumOmega(c, foot, 0.01, 9.81, 0.3), std::sqrt(9.81 / 0.3), 1e-14);  // the floor binds
+  double omega = 0.0;
+  const double out = lateralCaptureOutward(c, foot, 1.0, 0.01, 9.81, 0.1, omega);
+  CHECK_NEAR(out, 0.02 + 0.1 / std::sqrt(9.81 / 0.21) + 0.05, 1e-14);
+  CHECK_NEAR(omega, std::sqrt(9.81 / 0.21), 1e-14);
+}
+
 // The contact transitions' rule, on hand-built phases and forces: the weight ramps linearly from 1
 // to 0 over the lift transition and from 0 to 1 over the landing, is 0 elsewhere and clamps past
 // the phase's end; the force-bound switching bounds the foot by that weight of its load.
@@ -537,6 +552,7 @@ int main() {
   stepperRules(allocations);
   dcmRules(allocations);
   transitionRule();
+  pendulumRule();
   std::printf("allocations in the stepping decisions, swing and foothold computations: %ld\n", allocations);
   CHECK(allocations == 0);
   TEST_MAIN_END();

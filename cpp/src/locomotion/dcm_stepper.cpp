@@ -18,7 +18,7 @@ DcmStepper::DcmStepper(const WalkingTiming& timing, const ReplanOptions& replann
       dcm_(dcm) {}
 
 double DcmStepper::omegaAt(const StepContext& c, const Eigen::Vector3d& foot) const noexcept {
-  return pendulumOmega(c, foot, foothold_.footRadius(), gravity_);
+  return pendulumOmega(c, foot, foothold_.footRadius(), gravity_, choice_.min_pendulum_height);
 }
 
 Eigen::Vector2d DcmStepper::nominalOffset(double omega, double step_x, double drift_y, int pivot_side) const noexcept {
@@ -177,7 +177,8 @@ void DcmStepper::plan(const StepContext& c) noexcept {
 }
 
 bool DcmStepper::restep(const StepContext& c) const noexcept {
-  return captureOutsideLandedFoot(c, choice_.restep_margin, choice_.restep_consistency, foothold_.footRadius(), gravity_);
+  return captureOutsideLandedFoot(c, choice_.restep_margin, choice_.restep_consistency, foothold_.footRadius(), gravity_,
+                                  choice_.min_pendulum_height);
 }
 
 StepContext DcmStepper::after(const StepContext& c, const Eigen::Vector3d& pivot, const Eigen::Vector3d& landed,
@@ -206,7 +207,8 @@ bool DcmStepper::outwardOfStance(const StepContext& c) const noexcept {
   if (choice_.abort_margin < 0.0 || odometryDisagrees(c, choice_.restep_consistency)) return false;
   double omega;
   const double side = c.swing_left ? -1.0 : 1.0;  // outward of the stance foot
-  return lateralCaptureOutward(c, c.stance_foot, side, foothold_.footRadius(), gravity_, omega) > choice_.abort_margin;
+  return lateralCaptureOutward(c, c.stance_foot, side, foothold_.footRadius(), gravity_, choice_.min_pendulum_height,
+                               omega) > choice_.abort_margin;
 }
 
 bool DcmStepper::abortStep(const StepContext& c) const noexcept {

@@ -44,12 +44,12 @@ bool PhaseSpaceStepper::disturbed(const StepContext& c) noexcept {
 
 double PhaseSpaceStepper::captureOutward(const StepContext& c, const Eigen::Vector3d& foot, double side,
                                          double& omega) const noexcept {
-  return lateralCaptureOutward(c, foot, side, foothold_.footRadius(), pip_.gravity(), omega);
+  return lateralCaptureOutward(c, foot, side, foothold_.footRadius(), pip_.gravity(), choice_.min_pendulum_height, omega);
 }
 
 bool PhaseSpaceStepper::restep(const StepContext& c) const noexcept {
   return captureOutsideLandedFoot(c, choice_.restep_margin, choice_.restep_consistency, foothold_.footRadius(),
-                                  pip_.gravity());
+                                  pip_.gravity(), choice_.min_pendulum_height);
 }
 
 bool PhaseSpaceStepper::abortStep(const StepContext& c) const noexcept {

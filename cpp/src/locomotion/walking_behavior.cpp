@@ -103,6 +103,9 @@ WalkingBehavior::WalkingBehavior(WalkingOptions options, const StepStrategyFacto
   if (!std::isfinite(opt_.foot_choice.abort_margin) || !(opt_.foot_choice.abort_landing > 0.0 && opt_.foot_choice.abort_landing <= 1.0))
     throw std::invalid_argument("WalkingBehavior: abort_margin must be a finite number of metres and abort_landing in (0, 1] s, got " +
                                 std::to_string(opt_.foot_choice.abort_margin) + " and " + std::to_string(opt_.foot_choice.abort_landing));
+  if (!(opt_.foot_choice.min_pendulum_height > 0.0 && std::isfinite(opt_.foot_choice.min_pendulum_height)))
+    throw std::invalid_argument("WalkingBehavior: foot_choice min_pendulum_height must be a positive number of metres, got " +
+                                std::to_string(opt_.foot_choice.min_pendulum_height));
   if (!(opt_.swing.min_landing_duration > 0.0 && opt_.swing.min_landing_duration < 1.0) ||
       !(opt_.swing.lateral_reach >= 0.0 && std::isfinite(opt_.swing.lateral_reach)))
     throw std::invalid_argument("WalkingBehavior: swing min_landing_duration must be in (0, 1) s and lateral_reach a "

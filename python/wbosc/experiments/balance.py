@@ -89,7 +89,8 @@ _PLANNER_REFERENCE = {"paper_kappa", "paper_t_prime", "eigenvalues_x", "eigenval
 STEPPING_PARAMS = {
     **{n: ("replanning", n) for n in ("replan_velocity_error", "replan_until", "replan_consistency",
                                       "early_landing_travel", "plan_at_liftoff")},
-    **{n: ("foot_choice", n) for n in ("restep_margin", "restep_consistency", "abort_margin", "abort_landing")},
+    **{n: ("foot_choice", n) for n in ("restep_margin", "restep_consistency", "abort_margin", "abort_landing",
+                                        "min_pendulum_height")},
     **{n: ("planner.params", n) for n in ("dual_time", "adapt_timing", "max_timing_delay", "min_switch_velocity",
                                           "max_extension", "max_goal_bias", "max_step_x", "min_step_y", "max_step_y",
                                           "min_foot_separation", "max_foot_separation")},

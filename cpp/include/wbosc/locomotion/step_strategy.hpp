@@ -77,15 +77,15 @@ struct StepPlanRecord {
 };
 
 // ω = √(g/h) of the linear pendulum on a foot sphere of radius r centred at `foot`, h the CoM's
-// height above the ground under that foot (at least 0.3 m)
-inline double pendulumOmega(const StepContext& c, const Eigen::Vector3d& foot, double r, double g) noexcept {
-  return std::sqrt(g / std::max(c.com[2] - (foot[2] - r), 0.3));
+// height above the ground under that foot, at least h_min (m; FootChoiceOptions::min_pendulum_height)
+inline double pendulumOmega(const StepContext& c, const Eigen::Vector3d& foot, double r, double g, double h_min) noexcept {
+  return std::sqrt(g / std::max(c.com[2] - (foot[2] - r), h_min));
 }
 // The lateral capture point's (the DCM's) offset outward (side ±1) of that foot,
 // side (y + ẏ/ω − y_foot) (m), and its omega
 inline double lateralCaptureOutward(const StepContext& c, const Eigen::Vector3d& foot, double side, double r, double g,
-                                    double& omega) noexcept {
-  omega = pendulumOmega(c, foot, r, g);
+                                    double h_min, double& omega) noexcept {
+  omega = pendulumOmega(c, foot, r, g, h_min);
   return side * (c.com[1] + c.com_velocity[1] / omega - foot[1]);
 }
 // the odometry and the motion capture disagree by more than bound (> 0; m/s)
@@ -97,10 +97,10 @@ inline bool odometryDisagrees(const StepContext& c, double bound) noexcept {
 // odometry and the motion capture disagree by more than consistency (the velocity the decision
 // rests on is then a touchdown bounce's)
 inline bool captureOutsideLandedFoot(const StepContext& c, double margin, double consistency, double r,
-                                     double g) noexcept {
+                                     double g, double h_min) noexcept {
   if (margin < 0.0 || odometryDisagrees(c, consistency)) return false;
   double omega;
-  return lateralCaptureOutward(c, c.swing_foot, c.swing_left ? 1.0 : -1.0, r, g, omega) > margin;
+  return lateralCaptureOutward(c, c.swing_foot, c.swing_left ? 1.0 : -1.0, r, g, h_min, omega) > margin;
 }
 
 class StepStrategy {

@@ -81,6 +81,9 @@ struct FootChoiceOptions {
   // re-step, not while the odometry and the motion capture disagree (restep_consistency). < 0: off.
   double abort_margin = -1.0;
   double abort_landing = 0.06;
+  // m: the pendulum height h these rules and the DCM stepper's law use is at least this (a guard
+  // for a CoM estimate sinking to the foot); > 0, below the robot's standing CoM height
+  double min_pendulum_height = 0.3;
 };
 
 // The DCM stepper's footstep and timing law (dcm_stepper.hpp, docs/stepping.md; m, s, weights in
