@@ -230,35 +230,18 @@ def test_estimator_drops_a_gyro_sample_whose_norm_overflows(hume_info):
     assert np.allclose(R[:2, :2], [[np.cos(2e-3), -np.sin(2e-3)], [np.sin(2e-3), np.cos(2e-3)]], atol=1e-15)
 
 
-def test_cli_impossible_abort_landing_exits_2(tmp_path):
-    out = tmp_path / "run"
-    r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out), "--param", "abort_landing=0")
-    assert r.returncode == 2 and "abort_landing in (0, 1] s" in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
-    assert not out.exists()
-
-
-@pytest.mark.parametrize("value", ["0.3", "-0.14", "nan"])
-def test_cli_start_shift_outside_the_feet_exits_2(tmp_path, value):
-    out = tmp_path / "run"
-    r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out), "--param", f"start_shift={value}")
-    assert r.returncode == 2 and "start_shift" in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
-    assert not out.exists()
-
-
-@pytest.mark.parametrize("param", ["swing_min_landing_duration=0", "swing_lateral_reach=-0.1"])
-def test_cli_impossible_swing_option_exits_2(tmp_path, param):
+@pytest.mark.parametrize("param,message", [
+    ("abort_landing=0", "abort_landing in (0, 1] s"),
+    ("start_shift=0.3", "start_shift must be a finite lateral shift"),
+    ("start_shift=-0.14", "start_shift must be a finite lateral shift"),
+    ("start_shift=nan", "start_shift"),
+    ("swing_min_landing_duration=0", "min_landing_duration must be in (0, 1) s"),
+    ("swing_lateral_reach=-0.1", "lateral_reach a finite non-negative number"),
+    ("min_pendulum_height=0", "min_pendulum_height must be a positive number of metres"),
+])
+def test_cli_impossible_stepping_parameter_exits_2(tmp_path, param, message):
     out = tmp_path / "run"
     r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out), "--param", param)
-    assert r.returncode == 2 and "min_landing_duration must be in (0, 1) s" in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
-    assert not out.exists()
-
-
-def test_cli_non_positive_pendulum_height_exits_2(tmp_path):
-    out = tmp_path / "run"
-    r = run_cli("run", "balance", "--duration", "0.1", "--no-video", "--out", str(out), "--param", "min_pendulum_height=0")
-    assert r.returncode == 2 and "min_pendulum_height must be a positive number of metres" in r.stderr
+    assert r.returncode == 2 and message in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
