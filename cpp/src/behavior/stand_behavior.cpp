@@ -126,17 +126,16 @@ void StandBehavior::tick(double time, const SensorReadings& in, RobotCommand& ou
         controller_->internal_force_mode = InternalForceMode::kStatics;
         const bool statics_ok = controller_->compute(*model_) == Status::kOk;
         if (statics_ok) statics_force_ = controller_->internal_force_reference[0];
-        double held = statics_force_;
-        bool hold = opt_.internal_force_at_release && mode == InternalForceMode::kStatics && statics_ok;
         controller_->internal_force_mode = mode;
         if (mode != InternalForceMode::kStatics) controller_->internal_force_reference[0] = reference;
-        if (opt_.internal_force_at_release && mode == InternalForceMode::kQp && controller_->compute(*model_) == Status::kOk) {
-          held = controller_->internal_force_reference[0];  // method 2 at the release state
-          hold = true;
-        }
-        if (hold) {
-          controller_->internal_force_mode = InternalForceMode::kUserReference;
-          controller_->internal_force_reference[0] = held;
+        if (opt_.internal_force_at_release && (mode == InternalForceMode::kStatics || mode == InternalForceMode::kQp)) {
+          // hold the method's value at this state (method 1's is the one just computed)
+          const bool ok = mode == InternalForceMode::kStatics ? statics_ok : controller_->compute(*model_) == Status::kOk;
+          if (ok) {
+            const double held = mode == InternalForceMode::kStatics ? statics_force_ : controller_->internal_force_reference[0];
+            controller_->internal_force_mode = InternalForceMode::kUserReference;
+            controller_->internal_force_reference[0] = held;
+          }
         }
         controller_->resetIntegrals();
       }
