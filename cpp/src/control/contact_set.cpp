@@ -44,6 +44,8 @@ ContactSet::ContactSet(const RobotModel& model, std::vector<ContactSpec> contact
   drift_ = Eigen::VectorXd::Zero(nv_);
   bg_ = Eigen::VectorXd::Zero(nv_);
   tmp_rows_ = Eigen::VectorXd::Zero(r);
+  reaction_bias_ = Eigen::VectorXd::Zero(r);
+  JbarAT_ = Eigen::MatrixXd::Zero(r, na_);
   tmp_nv_ = Eigen::VectorXd::Zero(nv_);
   lambda_s_.resize(r);
   phi_pinv_.resize(na_);
@@ -99,6 +101,10 @@ Status ContactSet::update(const RobotModel& model) noexcept {
   tmp_rows_ = Jsdqd_;
   tmp_rows_.noalias() -= Js_ * drift_;
   drift_.noalias() += Jbar_ * tmp_rows_;
+  // F_r(τ) = (U J̄s)ᵀ τ + e, e = Λs J̇s q̇ − J̄sᵀ (b + g): the τ-independent part once per update
+  JbarAT_ = Jbar_.bottomRows(na_).transpose();
+  reaction_bias_.noalias() = lambda_s_.pinv() * Jsdqd_;
+  reaction_bias_.noalias() -= Jbar_.transpose() * bg_;
   return Status::kOk;
 }
 
@@ -113,10 +119,9 @@ const Eigen::MatrixXd& ContactSet::constrainedInverseInertia() const {
 
 void ContactSet::reactionForces(const RobotModel& model, const Eigen::Ref<const Eigen::VectorXd>& tau,
                                 Eigen::Ref<Eigen::VectorXd> out) const noexcept {
-  // F_r = J̄sᵀ (Uᵀτ − b − g) + Λs J̇s q̇
-  out.noalias() = lambda_s_.pinv() * Jsdqd_;
-  out.noalias() += Jbar_.bottomRows(na_).transpose() * tau;
-  out.noalias() -= Jbar_.transpose() * bg_;
+  // F_r = J̄sᵀ (Uᵀτ − b − g) + Λs J̇s q̇ = (U J̄s)ᵀ τ + e
+  out = reaction_bias_;
+  out.noalias() += JbarAT_ * tau;
   (void)model;
 }
 

@@ -189,12 +189,10 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
   XtX_.noalias() = X_.transpose() * X_;
   xtx_pinv_.compute(XtX_, 1e-9);
   JintT_.noalias() = X_ * xtx_pinv_.pinv();  // J*_{i|l}ᵀ = X (XᵀX)⁺
-  // μ_i* + p_i* = W (J̄sᵀ (b + g) − Λs J̇s q̇)
-  vtmp_rows_.noalias() = Jbar.transpose() * contacts_.biasForces();
-  vtmp_rows_.noalias() -= contacts_.supportInertia() * contacts_.supportJdotQdot();
-  internal_bias_.noalias() = W * vtmp_rows_;
+  // μ_i* + p_i* = W (J̄sᵀ (b + g) − Λs J̇s q̇) = −W F_r(0)
+  internal_bias_.noalias() = -(W * contacts_.reactionForceBias());
   // F_int,{t} = W J̄sᵀ Uᵀ τ_task
-  vtmp_rows_.noalias() = Jbar.bottomRows(na_).transpose() * tau_task_;
+  vtmp_rows_.noalias() = contacts_.actuatedJacobianBarT() * tau_task_;
   vtmp_int_.noalias() = W * vtmp_rows_;
   // measured internal forces from the spring torques (eq. 6, with the J̇s the print drops)
   contacts_.reactionForces(model, measured_joint_torque, f_candidate_);

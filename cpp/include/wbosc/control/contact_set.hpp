@@ -72,6 +72,9 @@ class ContactSet {
   // c = J̄s J̇s q̇ + Ψ (b + g): with it, q̈ = Ψ Uᵀ τ − c (constrained forward dynamics).
   const Eigen::VectorXd& driftAcceleration() const { return drift_; }
   const Eigen::VectorXd& biasForces() const { return bg_; }  // b + g of the last update
+  // F_r at τ = 0: Λs J̇s q̇ − J̄sᵀ (b + g) (3k), and (U J̄s)ᵀ (3k x na): F_r(τ) = (U J̄s)ᵀ τ + F_r(0)
+  const Eigen::VectorXd& reactionForceBias() const { return reaction_bias_; }
+  const Eigen::MatrixXd& actuatedJacobianBarT() const { return JbarAT_; }
   const Eigen::Vector3d& contactPosition(int i) const { return positions_[static_cast<std::size_t>(i)]; }
 
   // F_r = J̄sᵀ (Uᵀ τ − b − g) + Λs J̇s q̇  (eqs. 2, 6, 31), into out (size 3k), at the state of
@@ -101,6 +104,8 @@ class ContactSet {
   mutable bool psi_current_ = false;
   const RobotModel* model_ = nullptr;  // the model of the last update (for Ψ on demand)
   Eigen::VectorXd Jsdqd_, drift_, bg_, tmp_rows_, tmp_nv_;
+  Eigen::MatrixXd JbarAT_;          // (U J̄s)ᵀ (3k x na), contiguous for F_r(τ)
+  Eigen::VectorXd reaction_bias_;   // e = Λs J̇s q̇ − J̄sᵀ (b + g): F_r(0)
   SymmetricPseudoInverse lambda_s_, phi_pinv_;
   std::vector<Eigen::Vector3d> positions_;
 };

@@ -113,17 +113,17 @@ class SymmetricPseudoInverse {
     if (q == 0 || !(trace > 0.0)) return compute(m, relative_tolerance, absolute_floor);
     const auto Q = basis_.leftCols(q);
     // The hint must be right: |m Q| at rounding level of m.
-    scaled_.leftCols(q).noalias() = m * Q;
+    scaled_.leftCols(q).noalias() = m.lazyProduct(Q);  // (coefficient-wise: no GEMM set-up)
     if (scaled_.leftCols(q).norm() > relative_tolerance * trace) return compute(m, relative_tolerance, absolute_floor);
     const double s = trace / static_cast<double>(n);
     work_ = m;
-    work_.noalias() += s * Q * Q.transpose();
+    work_.noalias() += (s * Q).lazyProduct(Q.transpose());
     if (!choleskyInverse(n)) return compute(m, relative_tolerance, absolute_floor);
     const double trace_inverse = pinv_.trace();
     if (!(trace_inverse > 0.0) || !std::isfinite(trace_inverse) ||
         !(1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)))
       return compute(m, relative_tolerance, absolute_floor);
-    pinv_.noalias() -= (1.0 / s) * Q * Q.transpose();
+    pinv_.noalias() -= ((1.0 / s) * Q).lazyProduct(Q.transpose());
     rank_ = static_cast<int>(n - q);
     method_ = Method::kKnownNullSpace;
     return rank_;
