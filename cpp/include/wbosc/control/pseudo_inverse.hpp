@@ -147,6 +147,26 @@ class SymmetricPseudoInverse {
       llt_.solveInPlace(pinv_);
       return std::isfinite(pinv_.trace());
     }
+    switch (n) {  // the size a compile-time constant: loops the compiler unrolls
+      case 1: return choleskyInverseFixed<1>();
+      case 2: return choleskyInverseFixed<2>();
+      case 3: return choleskyInverseFixed<3>();
+      case 4: return choleskyInverseFixed<4>();
+      case 5: return choleskyInverseFixed<5>();
+      case 6: return choleskyInverseFixed<6>();
+      case 7: return choleskyInverseFixed<7>();
+      case 8: return choleskyInverseFixed<8>();
+      case 9: return choleskyInverseFixed<9>();
+      case 10: return choleskyInverseFixed<10>();
+      case 11: return choleskyInverseFixed<11>();
+      default: return choleskyInverseFixed<12>();
+    }
+  }
+
+  // choleskyInverse for n = N (at most kPlainLoopsMax)
+  template <int N>
+  bool choleskyInverseFixed() noexcept {
+    constexpr Eigen::Index n = N;
     // Column-major n x n storage throughout (the work matrices are sized n x n). The factor is
     // kept as R = Lᵀ (upper triangular), so that every inner product below runs over contiguous
     // memory: row i of L is column i of R.
