@@ -93,3 +93,46 @@ def test_mass_matrix_inverse_follows_the_update(pair, rng):
     second = model.mass_matrix_inverse()
     assert np.abs(second - first).max() > 1e-6
     assert np.allclose(model.mass_matrix() @ second, np.eye(model.nv), atol=1e-9)
+
+
+SIMD_PROBE = """
+import sys
+import numpy as np
+from wbosc.models import LEGGED, hume, legged
+out = []
+for name in ["hume", *LEGGED]:
+    info = hume() if name == "hume" else legged(name)
+    model = info.robot_model()
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        q = model.neutral_configuration()
+        q[:3] = rng.normal(0, 0.2, 3)
+        q[3:7] = rng.normal(size=4); q[3:7] /= np.linalg.norm(q[3:7])
+        q[7:] = rng.uniform(-1, 1, model.nv - 6)
+        model.update(q, rng.normal(0, 1, model.nv))
+        for cols in (1, 5, 13, 2 * model.nv):  # widths 4, 8, 16 and beyond
+            out.append(model.solve_mass_matrix(rng.normal(size=(model.nv, cols))))
+sys.stdout.buffer.write(np.concatenate([o.ravel() for o in out]).tobytes())
+"""
+
+
+def test_solve_same_bits_with_and_without_avx2():
+    """solveMassMatrix's substitution is built twice (baseline x86-64 and AVX2, chosen by the CPU):
+    element-wise operations without fused multiply-add, so both builds give the same bits.
+    WBOSC_SIMD=baseline forces the baseline build (on a CPU without AVX2 both runs take it)."""
+    import os
+    import subprocess
+    import sys
+
+    runs = {}
+    for simd in ("default", "baseline"):
+        env = dict(os.environ)
+        env.pop("WBOSC_SIMD", None)
+        if simd == "baseline":
+            env["WBOSC_SIMD"] = "baseline"
+        runs[simd] = subprocess.run([sys.executable, "-c", SIMD_PROBE], env=env, capture_output=True, check=True).stdout
+    assert len(runs["default"]) > 1000 * 8
+    a = np.frombuffer(runs["default"], dtype=np.float64)
+    b = np.frombuffer(runs["baseline"], dtype=np.float64)
+    assert np.all(np.isfinite(a))
+    assert a.tobytes() == b.tobytes(), f"max difference {np.max(np.abs(a - b)):.3g}"

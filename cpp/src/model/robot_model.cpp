@@ -17,6 +17,8 @@
 #include <dlfcn.h>
 
 #include <algorithm>
+#include <cstdlib>
+#include <cstring>
 #include <cmath>
 #include <fstream>
 #include <iostream>
@@ -31,6 +33,68 @@
 namespace wbosc {
 
 namespace pin = pinocchio;
+
+namespace {
+
+// w ← U⁻ᵀ D⁻¹ U⁻¹ w on the nv rows of a row-major workspace (leading dimension ld, n4 columns, a
+// multiple of 4), for A = U D Uᵀ as Pinocchio's cholesky::decompose leaves it (column-major U
+// with leading dimension ldu, D⁻¹) and each dof's parent dof (−1: the root).
+inline __attribute__((always_inline)) void substituteRowsImpl(int nv, const int* parent, const double* U,
+                                                              Eigen::Index ldu, const double* Dinv, double* w,
+                                                              Eigen::Index ld, int n4) noexcept {
+  auto axpy = [n4](double* __restrict dst, const double* __restrict src, double u) {
+    for (int c = 0; c < n4; c += 4) {
+      dst[c] -= u * src[c];
+      dst[c + 1] -= u * src[c + 1];
+      dst[c + 2] -= u * src[c + 2];
+      dst[c + 3] -= u * src[c + 3];
+    }
+  };
+  for (int j = nv - 1; j > 0; --j) {  // U⁻¹: row j is final once its descendants are done
+    const double* wj = w + j * ld;
+    for (int i = parent[j]; i >= 0; i = parent[i]) axpy(w + i * ld, wj, U[i + j * ldu]);
+  }
+  for (int i = 0; i < nv; ++i) {
+    const double d = Dinv[i];
+    double* wi = w + i * ld;
+    for (int c = 0; c < n4; ++c) wi[c] *= d;
+  }
+  for (int j = 1; j < nv; ++j) {  // U⁻ᵀ: row j from its (final) ancestors
+    double* wj = w + j * ld;
+    for (int i = parent[j]; i >= 0; i = parent[i]) axpy(wj, w + i * ld, U[i + j * ldu]);
+  }
+}
+
+using SubstituteRows = void (*)(int, const int*, const double*, Eigen::Index, const double*, double*, Eigen::Index,
+                                int) noexcept;
+
+void substituteRowsBaseline(int nv, const int* parent, const double* U, Eigen::Index ldu, const double* Dinv,
+                            double* w, Eigen::Index ld, int n4) noexcept {
+  substituteRowsImpl(nv, parent, U, ldu, Dinv, w, ld, n4);
+}
+
+// The same operations compiled for AVX2 (4 doubles a vector instead of SSE2's 2). Element-wise
+// multiplications and subtractions only, and no fused multiply-add (not enabled by "avx2"): the
+// same bits as the baseline build (tests/test_model_vs_pinocchio.py compares both).
+#if defined(__GNUC__) && defined(__x86_64__)
+#define WBOSC_HAVE_AVX2_PATH 1
+__attribute__((target("avx2"))) void substituteRowsAvx2(int nv, const int* parent, const double* U,
+                                                        Eigen::Index ldu, const double* Dinv, double* w,
+                                                        Eigen::Index ld, int n4) noexcept {
+  substituteRowsImpl(nv, parent, U, ldu, Dinv, w, ld, n4);
+}
+#endif
+
+// Chosen when a model is built: AVX2 when the CPU has it, unless WBOSC_SIMD=baseline.
+SubstituteRows chooseSubstituteRows() noexcept {
+#ifdef WBOSC_HAVE_AVX2_PATH
+  const char* env = std::getenv("WBOSC_SIMD");
+  if (!(env && std::strcmp(env, "baseline") == 0) && __builtin_cpu_supports("avx2")) return &substituteRowsAvx2;
+#endif
+  return &substituteRowsBaseline;
+}
+
+}  // namespace
 
 struct RobotModel::Impl {
   pin::Model model;
@@ -57,6 +121,7 @@ struct RobotModel::Impl {
   // solves against the factor (solveMassMatrix): each dof's parent dof (−1: the root), and a
   // row-major workspace so that the row operations of the sparse substitutions are contiguous
   std::vector<int> dof_parent;
+  SubstituteRows substitute_rows = nullptr;  // the substitution's build for this CPU (solveMassMatrix)
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> solve_work;
   Eigen::Vector3d com, vcom, acom;
   Matrix3Xd Jcom;
@@ -278,6 +343,7 @@ RobotModel::RobotModel(const std::string& urdf_path, const RobotModelOptions& op
   m.A = Eigen::MatrixXd::Zero(nv, nv);
   m.Ainv = Eigen::MatrixXd::Zero(nv, nv);
   m.dof_parent.assign(m.data.parents_fromRow.begin(), m.data.parents_fromRow.end());
+  m.substitute_rows = chooseSubstituteRows();
   m.solve_work = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>::Zero(nv, 4 * nv + 8);
   m.b = Eigen::VectorXd::Zero(nv);
   m.g = Eigen::VectorXd::Zero(nv);
@@ -508,29 +574,7 @@ void RobotModel::solveMassMatrix(Eigen::Ref<Eigen::MatrixXd> x) const noexcept {
   const Eigen::Index ld = m.solve_work.cols();
   for (int i = 0; i < nv; ++i)
     for (int c = 0; c < n; ++c) w[i * ld + c] = x(i, c);
-  auto axpy = [n4](double* __restrict dst, const double* __restrict src, double u) {
-    for (int c = 0; c < n4; c += 4) {
-      dst[c] -= u * src[c];
-      dst[c + 1] -= u * src[c + 1];
-      dst[c + 2] -= u * src[c + 2];
-      dst[c + 3] -= u * src[c + 3];
-    }
-  };
-  for (int j = nv - 1; j > 0; --j) {  // U⁻¹: row j is final once its descendants are done
-    const double* wj = w + j * ld;
-    for (int i = m.dof_parent[static_cast<std::size_t>(j)]; i >= 0; i = m.dof_parent[static_cast<std::size_t>(i)])
-      axpy(w + i * ld, wj, U(i, j));
-  }
-  for (int i = 0; i < nv; ++i) {
-    const double d = m.data.Dinv[i];
-    double* wi = w + i * ld;
-    for (int c = 0; c < n4; ++c) wi[c] *= d;
-  }
-  for (int j = 1; j < nv; ++j) {  // U⁻ᵀ: row j from its (final) ancestors
-    double* wj = w + j * ld;
-    for (int i = m.dof_parent[static_cast<std::size_t>(j)]; i >= 0; i = m.dof_parent[static_cast<std::size_t>(i)])
-      axpy(wj, w + i * ld, U(i, j));
-  }
+  m.substitute_rows(nv, m.dof_parent.data(), U.data(), U.outerStride(), m.data.Dinv.data(), w, ld, n4);
   for (int i = 0; i < nv; ++i)
     for (int c = 0; c < n; ++c) x(i, c) = w[i * ld + c];
 }
