@@ -99,11 +99,11 @@ Status ContactSet::update(const RobotModel& model) noexcept {
   // c = J̄s J̇s q̇ + Ψ (b + g) = A⁻¹(b + g) + J̄s (J̇s q̇ − Js A⁻¹(b + g))
   drift_ = solves_.col(r + na_);
   tmp_rows_ = Jsdqd_;
-  tmp_rows_.noalias() -= Js_ * drift_;
-  drift_.noalias() += Jbar_ * tmp_rows_;
+  detail::subtractProduct(tmp_rows_, Js_, drift_);
+  detail::addProduct(drift_, Jbar_, tmp_rows_);
   // F_r(τ) = (U J̄s)ᵀ τ + e, e = Λs J̇s q̇ − J̄sᵀ (b + g): the τ-independent part once per update
   JbarAT_ = Jbar_.bottomRows(na_).transpose();
-  reaction_bias_.noalias() = lambda_s_.pinv() * Jsdqd_;
+  detail::setProduct(reaction_bias_, lambda_s_.pinv(), Jsdqd_);
   reaction_bias_.noalias() -= Jbar_.transpose() * bg_;
   return Status::kOk;
 }
@@ -121,7 +121,7 @@ void ContactSet::reactionForces(const RobotModel& model, const Eigen::Ref<const 
                                 Eigen::Ref<Eigen::VectorXd> out) const noexcept {
   // F_r = J̄sᵀ (Uᵀτ − b − g) + Λs J̇s q̇ = (U J̄s)ᵀ τ + e
   out = reaction_bias_;
-  out.noalias() += JbarAT_ * tau;
+  detail::addProduct(out, JbarAT_, tau);
   (void)model;
 }
 

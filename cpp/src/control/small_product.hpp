@@ -33,9 +33,9 @@ bool lazyIsCheaper(const A& a, const B& b) {
 
 namespace kernel {
 
-enum class Mode { kSet, kSubtract };
+enum class Mode { kSet, kAdd, kSubtract };
 
-// c (M x n, leading dimension ldc) = or -= a (M x k, leading dimension lda) * b (k x n)
+// c (M x n, leading dimension ldc) =, += or -= a (M x k, leading dimension lda) * b (k x n)
 template <int M, Mode mode, typename B>
 void columns(Eigen::Index n, Eigen::Index k, const double* __restrict a, Eigen::Index lda, const B& b,
              double* __restrict c, Eigen::Index ldc) noexcept {
@@ -51,6 +51,8 @@ void columns(Eigen::Index n, Eigen::Index k, const double* __restrict a, Eigen::
     double* cj = c + j * ldc;
     if constexpr (mode == Mode::kSet) {
       for (int i = 0; i < M; ++i) cj[i] = acc[i];
+    } else if constexpr (mode == Mode::kAdd) {
+      for (int i = 0; i < M; ++i) cj[i] += acc[i];
     } else {
       for (int i = 0; i < M; ++i) cj[i] -= acc[i];
     }
@@ -91,6 +93,16 @@ void setProduct(Dst&& dst, const A& a, const B& b) {
     if (!kernel::tryColumns<kernel::Mode::kSet>(dst, a, b)) dst.noalias() = a.lazyProduct(b);
   } else {
     dst.noalias() = a * b;
+  }
+}
+
+// dst += a * b (dst must not alias a or b)
+template <typename Dst, typename A, typename B>
+void addProduct(Dst&& dst, const A& a, const B& b) {
+  if (lazyIsCheaper(a, b)) {
+    if (!kernel::tryColumns<kernel::Mode::kAdd>(dst, a, b)) dst.noalias() += a.lazyProduct(b);
+  } else {
+    dst.noalias() += a * b;
   }
 }
 

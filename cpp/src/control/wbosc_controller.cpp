@@ -118,11 +118,11 @@ Status WboscController::compute(const RobotModel& model) noexcept {
       detail::setProduct(L.G.middleRows(row, m), t.jacobian, psi_ut);  // G = J Ψ Uᵀ
       // r = u − a, a = J̇q̇ − J c
       L.r.segment(row, m) = t.command - t.jdot_qdot;
-      L.r.segment(row, m).noalias() += t.jacobian * drift;
+      detail::addProduct(L.r.segment(row, m), t.jacobian, drift);
       L.F.segment(row, m) = t.feedforward_force;  // f, added after Λ* r below
       row += m;
     }
-    L.r.noalias() -= L.G * tau_task_;  // coupling with the levels above
+    detail::subtractProduct(L.r, L.G, tau_task_);  // coupling with the levels above
     // Scale of the level before projection, trace(G Φ⁺ Gᵀ): the pseudo-inverse threshold is
     // relative to it, so that what the levels above consumed counts as zero (not rescaled).
     detail::setProduct(L.GpPhi, L.G, phi_pinv);
@@ -137,7 +137,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
     const int rank = L.lambda.compute(L.M, options_.task_tolerance, scale);
     if (rank < 0) return fail(Status::kFactorizationFailed);
     level_reports_[l].rank = rank;
-    L.F.noalias() += L.lambda.pinv() * L.r;              // F = Λ*(u − a − G τ_prev) + f
+    detail::addProduct(L.F, L.lambda.pinv(), L.r);             // F = Λ*(u − a − G τ_prev) + f
     tau_task_.noalias() += L.GpPhi.transpose() * L.F;     // τ_l = J*_{l|p}ᵀ F, J*_{l|p} = G_{l|p} Φ⁺
     if (l + 1 == levels_.size()) break;                     // no level below needs P_l
     detail::setProduct(L.lambda_Gp, L.lambda.pinv(), L.Gp);
@@ -162,7 +162,7 @@ Status WboscController::compute(const RobotModel& model) noexcept {
 
   // ---- predicted reaction forces (eq. 30/31) and contact feasibility
   contacts_.reactionForces(model, tau_, reaction_);
-  if (n_int_ > 0) f_int_predicted_.noalias() = contacts_.internalForces() * reaction_;
+  if (n_int_ > 0) detail::setProduct(f_int_predicted_, contacts_.internalForces(), reaction_);
   violations_ = 0;
   for (int c = 0; c < contacts_.numContacts(); ++c) {
     const ContactSpec& spec = contacts_.specs()[static_cast<std::size_t>(c)];
@@ -184,19 +184,20 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
   const Eigen::MatrixXd& Lstar = contacts_.actuationNullProjector();
   // X = J̄*_{i|l} = L* U J̄s Wᵀ  (na x n_int)
   f_candidate_.setZero();
-  JintT_.noalias() = Jbar.bottomRows(na_) * W.transpose();
+  detail::setProduct(JintT_, Jbar.bottomRows(na_), W.transpose());
   detail::setProduct(X_, Lstar, JintT_);
   XtX_.noalias() = X_.transpose() * X_;
   xtx_pinv_.compute(XtX_, 1e-9);
-  JintT_.noalias() = X_ * xtx_pinv_.pinv();  // J*_{i|l}ᵀ = X (XᵀX)⁺
+  detail::setProduct(JintT_, X_, xtx_pinv_.pinv());  // J*_{i|l}ᵀ = X (XᵀX)⁺
   // μ_i* + p_i* = W (J̄sᵀ (b + g) − Λs J̇s q̇) = −W F_r(0)
-  internal_bias_.noalias() = -(W * contacts_.reactionForceBias());
+  detail::setProduct(internal_bias_, W, contacts_.reactionForceBias());
+  internal_bias_ = -internal_bias_;
   // F_int,{t} = W J̄sᵀ Uᵀ τ_task
-  vtmp_rows_.noalias() = contacts_.actuatedJacobianBarT() * tau_task_;
-  vtmp_int_.noalias() = W * vtmp_rows_;
+  detail::setProduct(vtmp_rows_, contacts_.actuatedJacobianBarT(), tau_task_);
+  detail::setProduct(vtmp_int_, W, vtmp_rows_);
   // measured internal forces from the spring torques (eq. 6, with the J̇s the print drops)
   contacts_.reactionForces(model, measured_joint_torque, f_candidate_);
-  f_int_measured_.noalias() = W * f_candidate_;
+  detail::setProduct(f_int_measured_, W, f_candidate_);
   if (internal_force_mode == InternalForceMode::kOff) return;
   fallback_ = false;
   if (internal_force_mode == InternalForceMode::kStatics || internal_force_mode == InternalForceMode::kQp) {
@@ -206,8 +207,8 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
     wwt_pinv_.compute(Mtmp_, 1e-9);
     W_pinvT_.noalias() = W.transpose() * wwt_pinv_.pinv();
     f_perp_ = f_candidate_;
-    vtmp_int2_.noalias() = W * f_candidate_;
-    f_perp_.noalias() -= W_pinvT_ * vtmp_int2_;
+    detail::setProduct(vtmp_int2_, W, f_candidate_);
+    detail::subtractProduct(f_perp_, W_pinvT_, vtmp_int2_);
     if (internal_force_mode == InternalForceMode::kQp &&
         qp_->solve(contacts_.specs(), f_perp_, W_pinvT_) == ContactForceQp::Status::kOptimal) {
       internal_force_reference.noalias() = W * qp_->reactionForces();  // eq. 11: F_int,ref = W_int F_r,ref
@@ -220,7 +221,7 @@ void WboscController::computeInternalForces(const RobotModel& model) noexcept {
   Eigen::VectorXd& rhs = vtmp_int_;  // holds F_int,{t}
   rhs = internal_force_reference - rhs + internal_bias_;
   if (internal_force_feedback) rhs.noalias() += internal_force_gain * (internal_force_reference - f_int_measured_);
-  tau_int_.noalias() = JintT_ * rhs;
+  detail::setProduct(tau_int_, JintT_, rhs);
 }
 
 WboscController::TaskQuantities WboscController::taskQuantities(const RobotModel& model, int i) const {

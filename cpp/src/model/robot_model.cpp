@@ -572,11 +572,13 @@ void RobotModel::solveMassMatrix(Eigen::Ref<Eigen::MatrixXd> x) const noexcept {
   const int n4 = (n + 3) & ~3;
   double* w = m.solve_work.data();
   const Eigen::Index ld = m.solve_work.cols();
-  for (int i = 0; i < nv; ++i)
-    for (int c = 0; c < n; ++c) w[i * ld + c] = x(i, c);
+  double* xd = x.data();
+  const Eigen::Index ldx = x.outerStride();
+  for (int c = 0; c < n; ++c)
+    for (int i = 0; i < nv; ++i) w[i * ld + c] = xd[i + c * ldx];
   m.substitute_rows(nv, m.dof_parent.data(), U.data(), U.outerStride(), m.data.Dinv.data(), w, ld, n4);
-  for (int i = 0; i < nv; ++i)
-    for (int c = 0; c < n; ++c) x(i, c) = w[i * ld + c];
+  for (int c = 0; c < n; ++c)
+    for (int i = 0; i < nv; ++i) xd[i + c * ldx] = w[i * ld + c];
 }
 
 void RobotModel::massMatrixInverseActuatedColumns(Eigen::Ref<Eigen::MatrixXd> out) const noexcept {
