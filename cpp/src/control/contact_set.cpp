@@ -94,8 +94,13 @@ Status ContactSet::update(const RobotModel& model) noexcept {
     rank = phi_pinv_.compute(phi_, kActuatedTolerance);
   }
   if (rank < 0) return Status::kFactorizationFailed;
-  Lstar_.setIdentity();
-  detail::subtractProduct(Lstar_, phi_, phi_pinv_.pinv());
+  if (phi_pinv_.method() == SymmetricPseudoInverse::Method::kKnownNullSpace) {
+    const auto Q = phi_pinv_.nullBasis();  // Φ Φ⁺ = I − Q Qᵀ
+    Lstar_.noalias() = Q.lazyProduct(Q.transpose());
+  } else {
+    Lstar_.setIdentity();
+    detail::subtractProduct(Lstar_, phi_, phi_pinv_.pinv());
+  }
   // c = J̄s J̇s q̇ + Ψ (b + g) = A⁻¹(b + g) + J̄s (J̇s q̇ − Js A⁻¹(b + g))
   drift_ = solves_.col(r + na_);
   tmp_rows_ = Jsdqd_;

@@ -53,6 +53,7 @@ class SymmetricPseudoInverse {
               double absolute_floor = 1e-300) noexcept {
     const Eigen::Index n = m.rows();
     method_ = Method::kNone;
+    null_dim_ = 0;
     if (n == 0) { rank_ = 0; return 0; }
     if (!m.allFinite()) { pinv_.setZero(); rank_ = -1; return -1; }
     work_ = m;
@@ -124,12 +125,18 @@ class SymmetricPseudoInverse {
         !(1.0 / trace_inverse > relative_tolerance * std::max(work_.trace(), absolute_floor)))
       return compute(m, relative_tolerance, absolute_floor);
     pinv_.noalias() -= ((1.0 / s) * Q).lazyProduct(Q.transpose());
+    null_dim_ = q;
     rank_ = static_cast<int>(n - q);
     method_ = Method::kKnownNullSpace;
     return rank_;
   }
 
   const Eigen::MatrixXd& pinv() const { return pinv_; }
+  // After a compute() that used the known null space (method() == kKnownNullSpace): the
+  // orthonormal basis Q of that null space (n x p); m m⁺ = I − Q Qᵀ.
+  Eigen::Block<const BoundedMatrix, Eigen::Dynamic, Eigen::Dynamic, true> nullBasis() const {
+    return basis_.leftCols(null_dim_);
+  }
   int rank() const { return rank_; }
   Method method() const { return method_; }
 
@@ -222,6 +229,7 @@ class SymmetricPseudoInverse {
   Eigen::MatrixXd pinv_;
   BoundedVector inverse_values_;
   int rank_ = 0;
+  Eigen::Index null_dim_ = 0;
   Method method_ = Method::kNone;
 };
 
