@@ -280,3 +280,39 @@ def test_adaptive_timing_keeps_the_nominal_timing_when_the_step_is_reachable():
     _, _, _, _, nominal = _timing_case(adapt=False, v0=2.0)
     assert hopeless.clamped and hopeless.reach_violation < nominal.reach_violation
     assert 0.3 + hopeless.timing_shift == pytest.approx(p.min_time_to_switch)
+
+
+def _same_plan(a, b):
+    return (tuple(a.footstep) == tuple(b.footstep) and a.iterations == b.iterations and a.limits == b.limits
+            and (a.switch_state.x, a.switch_state.dx, a.switch_state.y, a.switch_state.dy)
+            == (b.switch_state.x, b.switch_state.dx, b.switch_state.y, b.switch_state.dy))
+
+
+def test_a_replan_reuses_the_first_plans_switch_integration(rng):
+    """The re-plan with another next-pivot height (the walking behaviour's second plan on terrain)
+    takes the first plan's integration to the switch: the same result bit for bit, and only when
+    it is for the same state, stance and time."""
+    surf = c.PiecewiseSurface(0.9, 0.07, 0.45, 0.75, 1.05, 1.35)
+    planner = c.PhaseSpacePlanner(c.PrismaticInvertedPendulum(surf))
+    p = c.PlannerParams()
+    for _ in range(20):
+        now = c.PipState(rng.uniform(0.3, 1.5), rng.uniform(0.0, 0.5), rng.normal(0, 0.05), rng.normal(0, 0.3))
+        stance = np.array([now.x - 0.05, 0.14, 0.0])
+        first = planner.plan(now, stance, 0.2, -1, 0.0, p)
+        known = first.nominal_switch
+        assert known.valid and known.time_to_switch == 0.2 and known.state.x == first.switch_state.x
+        fresh = planner.plan(now, stance, 0.2, -1, 0.07, p)
+        reused = planner.plan(now, stance, 0.2, -1, 0.07, p, known)
+        assert _same_plan(reused, fresh)
+        # the prediction is really taken: a (deliberately) wrong state for the same keys changes the plan
+        wrong = first.nominal_switch
+        wrong.state = c.PipState(known.state.x + 0.05, known.state.dx, known.state.y, known.state.dy)
+        assert not _same_plan(planner.plan(now, stance, 0.2, -1, 0.07, p, wrong), fresh)
+        # and ignored for another state, stance or time (then the plan integrates itself)
+        for other_now, other_stance, other_t in ((c.PipState(now.x + 1e-9, now.dx, now.y, now.dy), stance, 0.2),
+                                                 (now, stance + np.array([0.0, 1e-9, 0.0]), 0.2), (now, stance, 0.21)):
+            a = planner.plan(other_now, other_stance, other_t, -1, 0.07, p, wrong)
+            b = planner.plan(other_now, other_stance, other_t, -1, 0.07, p)
+            assert _same_plan(a, b)
+        invalid = c.SwitchPrediction()
+        assert _same_plan(planner.plan(now, stance, 0.2, -1, 0.07, p, invalid), fresh)

@@ -651,6 +651,14 @@ NB_MODULE(_core, mod) {
   F(want_path) F(min_foot_separation) F(max_foot_separation) F(max_goal_bias) F(dual_time)
   F(adapt_timing) F(min_time_to_switch) F(max_timing_delay) F(timing_samples) F(timing_iterations)
 #undef F
+  nb::class_<wbosc::SwitchPrediction>(mod, "SwitchPrediction")
+      .def(nb::init<>())
+      .def_rw("valid", &wbosc::SwitchPrediction::valid)
+      .def_rw("now", &wbosc::SwitchPrediction::now)
+      .def_rw("stance", &wbosc::SwitchPrediction::stance)
+      .def_rw("time_to_switch", &wbosc::SwitchPrediction::time_to_switch)
+      .def_rw("state", &wbosc::SwitchPrediction::state)
+      .def_rw("capped", &wbosc::SwitchPrediction::capped);
   nb::class_<wbosc::PlanResult>(mod, "PlanResult")
       .def_ro("converged", &wbosc::PlanResult::converged)
       .def_ro("iterations", &wbosc::PlanResult::iterations)
@@ -671,6 +679,7 @@ NB_MODULE(_core, mod) {
       .def_ro("timing_shift", &wbosc::PlanResult::timing_shift)
       .def_ro("reach_violation", &wbosc::PlanResult::reach_violation)
       .def_ro("switch_state", &wbosc::PlanResult::switch_state)
+      .def_ro("nominal_switch", &wbosc::PlanResult::nominal_switch)
       .def_ro("footstep", &wbosc::PlanResult::footstep)
       .def_ro("velocity_reversal", &wbosc::PlanResult::velocity_reversal)
       .def_ro("next_switch_velocity", &wbosc::PlanResult::next_switch_velocity)
@@ -681,8 +690,15 @@ NB_MODULE(_core, mod) {
       });
   nb::class_<wbosc::PhaseSpacePlanner>(mod, "PhaseSpacePlanner")
       .def(nb::init<const wbosc::PrismaticInvertedPendulum&>(), "pip"_a, nb::keep_alive<1, 2>())
-      .def("plan", &wbosc::PhaseSpacePlanner::plan, "now"_a, "stance"_a, "time_to_switch"_a, "swing_side"_a,
-           "z_next"_a, "params"_a);
+      .def(
+          "plan",
+          [](const wbosc::PhaseSpacePlanner& planner, const wbosc::PipState& now, const Eigen::Vector3d& stance,
+             double time_to_switch, int swing_side, double z_next, const wbosc::PlannerParams& p,
+             std::optional<wbosc::SwitchPrediction> known) {
+            return planner.plan(now, stance, time_to_switch, swing_side, z_next, p, known ? &*known : nullptr);
+          },
+          "now"_a, "stance"_a, "time_to_switch"_a, "swing_side"_a, "z_next"_a, "params"_a, "known_switch"_a = nb::none(),
+          "known_switch: a previous plan's nominal_switch for the same now, stance and time (reused, bit for bit)");
   mod.def(
       "step_to_step",
       [](double h, double T, double tp, double kappa, double g, double dual_time) {

@@ -118,7 +118,9 @@ void PhaseSpaceStepper::plan(const StepContext& c) noexcept {
   plan_.footstep = foothold_.offEdges(plan_.footstep);
   if (foothold_.replanPivot(plan_.footstep, z_guess)) {
     const int first_iterations = plan_.iterations;
-    plan_ = planner_.plan(now, pivot, time_to_switch, side, foothold_.ground(plan_.footstep), p);
+    // the same stance phase to the same switch: the first plan's integration to it is reused
+    const SwitchPrediction first_switch = plan_.nominal_switch;
+    plan_ = planner_.plan(now, pivot, time_to_switch, side, foothold_.ground(plan_.footstep), p, &first_switch);
     plan_.footstep = foothold_.offEdges(plan_.footstep);
     plan_.iterations += first_iterations;
   }

@@ -92,10 +92,17 @@ Eigen::Vector2d PhaseSpacePlanner::reversalVelocity(const PipState& s, const Eig
 }
 
 void PhaseSpacePlanner::solveAt(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch,
-                                int swing_side, double z_next, const PlannerParams& p, PlanResult& out) const noexcept {
+                                int swing_side, double z_next, const PlannerParams& p, PlanResult& out,
+                                const SwitchPrediction* known) const noexcept {
   const double g = pip_->gravity();
   bool capped = false;  // an integration reached its cap
-  const PipState sw = pip_->integrate(now, stance[0], stance[1], stance[2], std::max(0.0, time_to_switch), &capped);
+  const bool reuse = known && known->valid && known->time_to_switch == time_to_switch && known->stance == stance &&
+                     known->now.x == now.x && known->now.dx == now.dx && known->now.y == now.y &&
+                     known->now.dy == now.dy;
+  const PipState sw =
+      reuse ? known->state : pip_->integrate(now, stance[0], stance[1], stance[2], std::max(0.0, time_to_switch), &capped);
+  if (reuse) capped = known->capped;
+  out.nominal_switch = SwitchPrediction{true, now, stance, time_to_switch, sw, capped};
   out.switch_state = sw;
   out.converged = false;
   out.iterations = 0;
@@ -160,11 +167,13 @@ Eigen::Vector2d reachableStep(Eigen::Vector2d foot, const Eigen::Vector2d& com, 
 }
 
 PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch,
-                                   int swing_side, double z_next, const PlannerParams& p) const noexcept {
+                                   int swing_side, double z_next, const PlannerParams& p,
+                                   const SwitchPrediction* known) const noexcept {
   PlanResult out;
   const double tc = std::clamp(p.dual_time, 0.0, std::min(p.t_prime_x, p.t_prime_y));
   double t_switch = std::max(0.0, time_to_switch);
-  solveAt(now, stance, t_switch, swing_side, z_next, p, out);
+  solveAt(now, stance, t_switch, swing_side, z_next, p, out, known);
+  const SwitchPrediction nominal = out.nominal_switch;  // (later solves at other times overwrite it)
   unsigned limits = out.limits;  // the caps any solve of this plan reached
   if (p.adapt_timing && out.clamped) {
     // the window of switch times, and the one closest to nominal whose step is reachable
@@ -234,6 +243,7 @@ PlanResult PhaseSpacePlanner::plan(const PipState& now, const Eigen::Vector3d& s
     }
   }
   out.limits = limits;
+  out.nominal_switch = nominal;
   // where the velocity reverses (with the final step)
   if (p.want_path) {
     Eigen::Vector2d pos;

@@ -163,6 +163,21 @@ struct PlannerParams {
   int timing_iterations = 12;                  // bisection steps toward the reachability boundary
 };
 
+// The first integration of a plan: the state `time_to_switch` from `now` over a stance pivot.
+// It does not depend on the next pivot's height, so a second plan of the same stance phase with
+// another z_next (the walking behaviour's re-plan with the footstep's own ground) can take the
+// first plan's instead of integrating again: the same result, bit for bit. The planner uses it
+// only when now, stance and time_to_switch are exactly those it was integrated for (the caller
+// keeps the pendulum's surface the same between the two plans).
+struct SwitchPrediction {
+  bool valid = false;
+  PipState now;
+  Eigen::Vector3d stance = Eigen::Vector3d::Zero();
+  double time_to_switch = 0.0;
+  PipState state;       // at the switch
+  bool capped = false;  // the integration reached its step cap
+};
+
 struct PlanResult {
   // bits of `limits`: the iteration caps this plan reached (see the header comment)
   static constexpr unsigned kNewtonLimit = 1u;       // Newton did not converge (cap or singular Jacobian): the
@@ -181,6 +196,7 @@ struct PlanResult {
   double timing_shift = 0.0;                   // s the switch moved by adaptive timing (< 0: earlier)
   double reach_violation = 0.0;                // m the velocity-reversal step lay beyond reach (0: reachable)
   PipState switch_state;                       // predicted state at the switch (♢ of Fig. 4)
+  SwitchPrediction nominal_switch;             // the integration to the nominal switch (for a re-plan)
   Eigen::Vector2d footstep = Eigen::Vector2d::Zero();
   Eigen::Vector2d velocity_reversal = Eigen::Vector2d::Zero();  // predicted (x, y) when ẋ, ẏ = 0 (with want_path)
   Eigen::Vector2d next_switch_velocity = Eigen::Vector2d::Zero();  // computed when the hybrid rule is on
@@ -194,14 +210,16 @@ class PhaseSpacePlanner {
   explicit PhaseSpacePlanner(const PrismaticInvertedPendulum& pip) : pip_(&pip) {}
   // now: CoM state; stance foot (x, y, z); time to the nominal switch; swing_side +1 if the
   // swing foot is on the left (y > stance), −1 if on the right; next foot height z_next.
+  // known: a previous plan's nominal_switch (used only if it is for this now, stance and time).
   PlanResult plan(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch, int swing_side,
-                  double z_next, const PlannerParams& p) const noexcept;
+                  double z_next, const PlannerParams& p, const SwitchPrediction* known = nullptr) const noexcept;
 
  private:
   // the step for a switch `time_to_switch` from now (Newton, goal bias, reach clamp), without the
   // hybrid rule, timing adaptation or path
   void solveAt(const PipState& now, const Eigen::Vector3d& stance, double time_to_switch, int swing_side,
-               double z_next, const PlannerParams& p, PlanResult& out) const noexcept;
+               double z_next, const PlannerParams& p, PlanResult& out,
+               const SwitchPrediction* known = nullptr) const noexcept;
   // velocities (ẋ at t′x, ẏ at t′y) after the switch for a footstep; also the positions there
   Eigen::Vector2d reversalVelocity(const PipState& s, const Eigen::Vector2d& foot, double z, const PlannerParams& p,
                                    Eigen::Vector2d* position = nullptr, bool* capped = nullptr) const noexcept;
