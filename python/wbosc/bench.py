@@ -128,7 +128,9 @@ def bench_robots(samples: int) -> list[dict]:
     """robot.NAME.tick.dual / .single and robot.NAME.floor.dual for every shipped robot whose model
     is installed (Bolt needs example-robot-data): the same full tick as wbosc.tick.* (the model
     update and WBOSC with the paper's task sets on its description's feet) at its crouched pose, and
-    its own dynamics floor, each with the tick's ratio to that floor (the same run: ratios compare)."""
+    its own dynamics floor, each with the tick's ratio to that floor: the median of 10 rounds' ratios,
+    each round timing the tick and the floor side by side (a floor timed seconds after its tick
+    once gave 1.7 where the rounds give 2.6: the machine's speed drifts)."""
     from . import robots
     from .controllers import dual_support_controller, single_support_controller
     from .errors import InputError
@@ -149,13 +151,20 @@ def bench_robots(samples: int) -> list[dict]:
         v = rng.normal(0.0, 0.5, model.nv)
         model.update(q, v)
         floor = None
+        rounds = 10  # the tick and its floor timed side by side in each round, the ratio per round
         for support, ctl in (("dual", dual_support_controller(model, info)),
                              ("single", single_support_controller(model, "left", info))):
-            res = _core.bench_tick(model, ctl, q, v, samples)
-            rec = _record(f"robot.{name}.tick.{support}", res["tick"], "c++")
+            ticks, floors, ratios = [], [], []
+            for _ in range(rounds):
+                res = _core.bench_tick(model, ctl, q, v, max(1, samples // rounds))
+                ticks += list(res["tick"])
+                floors += list(res["floor"])
+                ratios.append(float(np.median(res["tick"]) / np.median(res["floor"])))
+            rec = _record(f"robot.{name}.tick.{support}", ticks, "c++")
             if support == "dual":
-                floor = _record(f"robot.{name}.floor.dual", res["floor"], "c++")
-            rec["ratio_to_floor"] = rec["median_us"] / floor["median_us"]
+                floor = _record(f"robot.{name}.floor.dual", floors, "c++")
+            rec["ratio_to_floor"] = float(np.median(ratios))  # median over rounds (as scaling.*)
+            rec["rounds"] = rounds
             records.append(rec)
         records.append(floor)
     return records
