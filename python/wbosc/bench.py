@@ -71,9 +71,18 @@ def bench_ticks(samples: int) -> list[dict]:
     dual.internal_force_gain = 1.0
     single = single_support_controller(model, "left")
     records = []
+    rounds = 10  # the tick, the controller and the floor timed side by side in each round
     for name, ctl in (("dual", dual), ("single", single)):
-        res = _core.bench_tick(model, ctl, q, v, samples)
-        records.append(_record(f"wbosc.tick.{name}", res["tick"], "c++"))
+        res = {"tick": [], "controller": [], "floor": []}
+        ratios = []
+        for _ in range(rounds):
+            part = _core.bench_tick(model, ctl, q, v, max(1, samples // rounds))
+            for key in res:
+                res[key] += list(part[key])
+            ratios.append(float(np.median(part["tick"]) / np.median(part["floor"])))
+        tick = _record(f"wbosc.tick.{name}", res["tick"], "c++")
+        tick["ratio_to_floor"] = float(np.median(ratios))  # median over the rounds (as robot.* and scaling.*)
+        records.append(tick)
         records.append(_record(f"wbosc.controller.{name}", res["controller"], "c++"))
         if name == "dual":
             records.append(_record("dynamics.floor.dual", res["floor"], "c++"))
@@ -730,7 +739,6 @@ def run(samples: int = 5000, loop_duration: float = 5.0, tsid: str | None = None
     if tsid:
         for name in ("dual", "single"):
             by[f"wbosc.tick.{name}"]["speedup_vs_tsid"] = by[f"tsid.tick.{name}"]["median_us"] / by[f"wbosc.tick.{name}"]["median_us"]
-    by["wbosc.tick.dual"]["ratio_to_floor"] = by["wbosc.tick.dual"]["median_us"] / by["dynamics.floor.dual"]["median_us"]
     return (bench_model(samples) + ticks + bench_robots(samples) + bench_scaling(samples) + bench_estimator(samples) + bench_planner(min(samples, 2000))
             + (bench_walking_ticks(walking_ticks) if walking_ticks else []) + bench_loop(loop_duration)
             + (bench_campaign_throughput(throughput_runs) if throughput_runs else []) + (bench_campaign(campaign_runs, campaign_duration, campaign_ray, campaign_repeats)
