@@ -56,6 +56,24 @@ def _python_samples(fn, samples: int) -> list[float]:
     return out
 
 
+TICK_ROUNDS = 10
+
+
+def _tick_rounds(model, ctl, q, v, samples: int) -> tuple[dict, float]:
+    """_core.bench_tick in TICK_ROUNDS rounds of samples / TICK_ROUNDS, each timing the tick, the
+    controller and the floor side by side: the samples of all rounds, and the tick's ratio to the
+    floor as the median of the rounds' ratios (as scaling.*: the machine's speed drifts between
+    measurements seconds apart)."""
+    res = {"tick": [], "controller": [], "floor": []}
+    ratios = []
+    for _ in range(TICK_ROUNDS):
+        part = _core.bench_tick(model, ctl, q, v, max(1, samples // TICK_ROUNDS))
+        for key in res:
+            res[key] += list(part[key])
+        ratios.append(float(np.median(part["tick"]) / np.median(part["floor"])))
+    return res, float(np.median(ratios))
+
+
 def bench_ticks(samples: int) -> list[dict]:
     """One full tick (model update + WBOSC) with the paper's task sets, and the dynamics floor."""
     from .controllers import dual_support_controller, single_support_controller
@@ -71,17 +89,10 @@ def bench_ticks(samples: int) -> list[dict]:
     dual.internal_force_gain = 1.0
     single = single_support_controller(model, "left")
     records = []
-    rounds = 10  # the tick, the controller and the floor timed side by side in each round
     for name, ctl in (("dual", dual), ("single", single)):
-        res = {"tick": [], "controller": [], "floor": []}
-        ratios = []
-        for _ in range(rounds):
-            part = _core.bench_tick(model, ctl, q, v, max(1, samples // rounds))
-            for key in res:
-                res[key] += list(part[key])
-            ratios.append(float(np.median(part["tick"]) / np.median(part["floor"])))
+        res, ratio = _tick_rounds(model, ctl, q, v, samples)
         tick = _record(f"wbosc.tick.{name}", res["tick"], "c++")
-        tick["ratio_to_floor"] = float(np.median(ratios))  # median over the rounds (as robot.* and scaling.*)
+        tick["ratio_to_floor"] = ratio
         records.append(tick)
         records.append(_record(f"wbosc.controller.{name}", res["controller"], "c++"))
         if name == "dual":
@@ -137,9 +148,7 @@ def bench_robots(samples: int) -> list[dict]:
     """robot.NAME.tick.dual / .single and robot.NAME.floor.dual for every shipped robot whose model
     is installed (Bolt needs example-robot-data): the same full tick as wbosc.tick.* (the model
     update and WBOSC with the paper's task sets on its description's feet) at its crouched pose, and
-    its own dynamics floor, each with the tick's ratio to that floor: the median of 10 rounds' ratios,
-    each round timing the tick and the floor side by side (a floor timed seconds after its tick
-    once gave 1.7 where the rounds give 2.6: the machine's speed drifts)."""
+    its own dynamics floor, each with the tick's ratio to that floor (_tick_rounds)."""
     from . import robots
     from .controllers import dual_support_controller, single_support_controller
     from .errors import InputError
@@ -160,20 +169,14 @@ def bench_robots(samples: int) -> list[dict]:
         v = rng.normal(0.0, 0.5, model.nv)
         model.update(q, v)
         floor = None
-        rounds = 10  # the tick and its floor timed side by side in each round, the ratio per round
         for support, ctl in (("dual", dual_support_controller(model, info)),
                              ("single", single_support_controller(model, "left", info))):
-            ticks, floors, ratios = [], [], []
-            for _ in range(rounds):
-                res = _core.bench_tick(model, ctl, q, v, max(1, samples // rounds))
-                ticks += list(res["tick"])
-                floors += list(res["floor"])
-                ratios.append(float(np.median(res["tick"]) / np.median(res["floor"])))
-            rec = _record(f"robot.{name}.tick.{support}", ticks, "c++")
+            res, ratio = _tick_rounds(model, ctl, q, v, samples)
+            rec = _record(f"robot.{name}.tick.{support}", res["tick"], "c++")
             if support == "dual":
-                floor = _record(f"robot.{name}.floor.dual", floors, "c++")
-            rec["ratio_to_floor"] = float(np.median(ratios))  # median over rounds (as scaling.*)
-            rec["rounds"] = rounds
+                floor = _record(f"robot.{name}.floor.dual", res["floor"], "c++")
+            rec["ratio_to_floor"] = ratio
+            rec["rounds"] = TICK_ROUNDS
             records.append(rec)
         records.append(floor)
     return records

@@ -12,8 +12,7 @@
 //   c(:, j) = Σ_p a(:, p) b(p, j), p in increasing order.
 // That is the order of Eigen's lazyProduct, so both forms give the same bits; with the length
 // known the compiler unrolls and vectorises the column, which Eigen's run-time-sized loop does
-// not (1.5-1.8x faster on the tick's 4-12-row products). Anything else goes to Eigen's
-// lazyProduct. The choice depends only on the sizes and storage, never on the values.
+// not (docs/benchmarks.md). Anything else goes to Eigen's lazyProduct. The choice depends only on the sizes and storage, never on the values.
 #pragma once
 
 #include <Eigen/Core>
